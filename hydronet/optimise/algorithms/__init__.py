@@ -1,0 +1,1 @@
+"""hydronet's own optimisers, written as pymoo algorithms (one per module)."""
