@@ -359,3 +359,74 @@ def parameters(model: str, params: dict) -> np.ndarray:
 def pressure_of(head, elevation, par):
     """Gauge pressure [Pa] at a head and elevation [m] (the card's water density)."""
     return par[RHO] * G * (head - elevation)
+
+
+# ---------------------------------------------------------------- frequency-domain view
+LINEAR_STEPS = np.array([1e-9, 1e-7, 1e-9, 1e-7, 1.0, 1.0])  # FD steps: m, m/s, m, m/s, Pa, Pa
+LINEAR_PRESSURE_STEP = 1.0  # Pa
+
+
+def _ports(z, p1, p2, par):
+    """State derivative and the port flows (into the valve at its inlet, out of it at its
+    outlet) [m³/s] at state z and port pressures p1, p2 [Pa]."""
+    out = np.empty(N_STATE)
+    q1 = rhs(z, p1, p2, par, out)
+    q_feed, q_pilot = side_flows(z, p1, p2, par)
+    return out, np.array([q1 + q_feed, q1 + q_pilot])
+
+
+def linearise(par: np.ndarray, z: np.ndarray, p1: float, p2: float):
+    """Small-signal state-space model of the valve about state z at port pressures p1, p2:
+
+        dz'/dt = A·z' + B·[p1', p2'],    [q_in', q_out'] = C·z' + D·[p1', p2']
+
+    z' = (x, ẋ, y, ẏ, P3, P4) deviations [SI], p' gauge pressure deviations [Pa],
+    q_in the flow entering at the inlet (main + feed), q_out the flow leaving at the
+    outlet (main + pilot) [m³/s]. Central differences of the nonlinear model itself, so the
+    linear model is exactly the tangent of what the transient engine integrates (including
+    the smoothed friction, whose slope at rest acts as a large viscous damping).
+    Returns (A (6, 6), B (6, 2), C (2, 6), D (2, 2))."""
+    z = np.asarray(z, dtype=float)
+    A = np.empty((N_STATE, N_STATE))
+    C = np.empty((2, N_STATE))
+    for j in range(N_STATE):
+        e = LINEAR_STEPS[j]
+        up, dn = z.copy(), z.copy()
+        up[j] += e
+        dn[j] -= e
+        f_up, q_up = _ports(up, p1, p2, par)
+        f_dn, q_dn = _ports(dn, p1, p2, par)
+        A[:, j] = (f_up - f_dn) / (2.0 * e)
+        C[:, j] = (q_up - q_dn) / (2.0 * e)
+    B = np.empty((N_STATE, 2))
+    D = np.empty((2, 2))
+    e = LINEAR_PRESSURE_STEP
+    for j, (a, b) in enumerate(((e, 0.0), (0.0, e))):
+        f_up, q_up = _ports(z, p1 + a, p2 + b, par)
+        f_dn, q_dn = _ports(z, p1 - a, p2 - b, par)
+        B[:, j] = (f_up - f_dn) / (2.0 * e)
+        D[:, j] = (q_up - q_dn) / (2.0 * e)
+    return A, B, C, D
+
+
+def port_admittance(model, s, rho_g: float) -> np.ndarray:
+    """The valve's nodal admittance stamp [m²/s] at complex frequency s [1/s] (or an array
+    of them) from ``model = linearise(...)``: [flow leaving the inlet node into the valve,
+    flow leaving the outlet node into the valve] = Y @ [h_in', h_out'] (heads [m]).
+    ``rho_g`` = ρ·g [Pa/m] converts heads to pressures. Returns shape (2, 2) or (n, 2, 2)."""
+    A, B, C, D = model
+    s_arr = np.atleast_1d(np.asarray(s, dtype=complex))
+    sign = np.array([[1.0], [-1.0]])  # the outlet flow leaves the valve, enters the node
+    eye = np.eye(N_STATE)
+    out = np.empty((len(s_arr), 2, 2), dtype=complex)
+    for k, sk in enumerate(s_arr):
+        out[k] = sign * (C @ np.linalg.solve(sk * eye - A, B) + D) * rho_g
+    return out[0] if np.ndim(s) == 0 else out
+
+
+def nodal_admittance(par: np.ndarray, z: np.ndarray, p1: float, p2: float,
+                     omega) -> np.ndarray:
+    """The valve's small-signal nodal admittance stamp [m²/s] at angular frequency omega
+    [rad/s] (scalar or array): see :func:`port_admittance` (s = jω)."""
+    return port_admittance(linearise(par, z, p1, p2), 1j * np.asarray(omega, dtype=float),
+                           par[RHO] * G)
