@@ -1,0 +1,112 @@
+"""Stability of a pilot-operated valve where it is installed.
+
+The valve is linearised about its equilibrium (``elements.pilot_valve.linearise``): a
+rational 2x2 nodal admittance Y_v(s). The rest of the network, seen from the valve's two
+nodes, is a 2x2 impedance Z_n(s) (transcendental: pipes are transmission lines). Small
+deviations obey (I + Z_n·Y_v)·h' = 0, so the closed-loop poles are the zeros of
+
+    F(s) = det(I + Z_n(s)·Y_v(s))
+
+in the complex plane. They are found by Newton's method from a comb of starting points
+along the imaginary axis (every ``comb_hz``) on both sides of it, plus the valve's own
+poles; a root with a positive real part is an oscillation that grows as exp(σt) at the
+frequency ω/2π — a limit cycle once the nonlinearities bound it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+NEWTON_ITERATIONS = 80
+STEP_LIMIT = 60.0  # 1/s: largest Newton step in s, so a start does not jump to a far root
+
+
+@dataclass(frozen=True)
+class Stability:
+    """Closed-loop poles of a valve in its network and the verdict.
+
+    poles : complex array [1/s], upper half-plane (and real axis), the least damped first
+    growth_rate : largest real part [1/s] (> 0: unstable)
+    frequency_hz : frequency of that pole [Hz]
+    damping_ratio : -Re/|s| of that pole (< 0: unstable)
+    stable : bool
+    """
+
+    poles: np.ndarray
+    growth_rate: float
+    frequency_hz: float
+    damping_ratio: float
+    stable: bool
+
+    @property
+    def verdict(self) -> str:
+        """One line for people."""
+        if self.stable:
+            return (f"stable: least-damped mode {self.frequency_hz:.2f} Hz, damping ratio "
+                    f"{self.damping_ratio:.3f}, decays at {-self.growth_rate:.2f} 1/s")
+        return (f"UNSTABLE: mode at {self.frequency_hz:.2f} Hz grows at "
+                f"{self.growth_rate:.2f} 1/s (doubles every "
+                f"{np.log(2) / self.growth_rate:.3g} s)")
+
+
+def closed_loop_poles(valve_admittance: Callable[[complex], np.ndarray],
+                      port_impedance: Callable[[complex], np.ndarray],
+                      fmax: float, extra_starts=(), comb_hz: float = 2.0) -> np.ndarray:
+    """Zeros of det(I + Z_n(s)·Y_v(s)) with 0 <= Im s <= 2π·fmax [1/s], least damped first.
+
+    ``valve_admittance(s)`` and ``port_impedance(s)`` return complex (2, 2) arrays at a
+    complex frequency s [1/s]; ``extra_starts`` are more starting points (the valve's own
+    poles, say)."""
+    eye = np.eye(2)
+
+    def charf(s: complex) -> complex:
+        return complex(np.linalg.det(eye + port_impedance(s) @ valve_admittance(s)))
+
+    wmax = 2.0 * np.pi * fmax
+    starts = [complex(sigma, w) for w in np.arange(0.5 * comb_hz, fmax, comb_hz) * 2 * np.pi
+              for sigma in (20.0, -5.0)]
+    starts += [complex(s) for s in extra_starts if 0.0 <= complex(s).imag <= wmax
+               and complex(s).real > -10.0 * wmax]
+    roots: list[complex] = []
+    for s in starts:
+        root = _newton(charf, s)
+        if root is None or root.imag < -1e-6 * abs(root) or root.imag > 1.05 * wmax:
+            continue
+        root = complex(root.real, abs(root.imag)) if abs(root.imag) < 1e-6 else root
+        if not any(abs(root - r) <= 1e-5 * max(abs(r), 1.0) for r in roots):
+            roots.append(root)
+    return np.array(sorted(roots, key=lambda r: -r.real), dtype=complex)
+
+
+def _newton(f: Callable[[complex], complex], s: complex) -> complex | None:
+    """Newton's method on f from s with a secant-free complex derivative (f is analytic:
+    one finite difference gives f'); None if it does not converge."""
+    for _ in range(NEWTON_ITERATIONS):
+        fs = f(s)
+        if not np.isfinite(fs):
+            return None
+        h = 1e-7 * max(abs(s), 1.0)
+        dfs = (f(s + h) - fs) / h
+        if dfs == 0 or not np.isfinite(dfs):
+            return None
+        ds = -fs / dfs
+        if abs(ds) > STEP_LIMIT:
+            ds *= STEP_LIMIT / abs(ds)
+        s += ds
+        if abs(ds) < 1e-10 * max(abs(s), 1.0):
+            return s
+    return None
+
+
+def verdict_of(poles: np.ndarray) -> Stability:
+    """The Stability record of a set of closed-loop poles."""
+    if len(poles) == 0:
+        return Stability(poles, -np.inf, float("nan"), float("nan"), True)
+    worst = poles[0]
+    return Stability(poles=poles, growth_rate=float(worst.real),
+                     frequency_hz=float(abs(worst.imag) / (2 * np.pi)),
+                     damping_ratio=float(-worst.real / abs(worst)) if abs(worst) else 0.0,
+                     stable=bool(worst.real < 0.0))
