@@ -8,6 +8,7 @@
 """
 
 from hydronet.errors import HydronetError, InputError, ModelError, SimulationError
+from hydronet.frequency.response import frequency_response, impedance, resonances
 from hydronet.network import Network, load, read_inp
 from hydronet.steady import SteadyState, steady
 from hydronet.transient import Results, Transient
@@ -17,4 +18,5 @@ __version__ = "0.1.0"
 __all__ = [
     "HydronetError", "InputError", "ModelError", "Network", "Results", "SimulationError",
     "SteadyState", "Transient", "load", "read_inp", "steady",
+    "frequency_response", "impedance", "resonances",
 ]

@@ -48,3 +48,20 @@ def tank_head(h_old, cn, s, area, dt):
     """Head [m] of a tank of plan area ``area`` [m²] after a step dt [s] (backward Euler)."""
     ad = area / dt
     return (ad * h_old + cn) / (ad + s)
+
+
+# ---------------------------------------------------------------- frequency view
+# Shunt admittances [m²/s] of a node: the small-signal flow leaving the network there per
+# unit head h' [m].
+
+
+def tank_admittance(area, s):
+    """A_tank·s [m²/s]: a tank's level follows its net inflow, A dh/dt = q."""
+    return area * s
+
+
+def orifice_conductance(k: float, pressure: float) -> float:
+    """dq/dH = k/(2 sqrt(p)) [m²/s] of an orifice outflow k·sqrt(p) (emitter,
+    pressure-dependent demand) at its steady pressure head p [m]; 0 at p ≤ 0. A fixed
+    demand has none (q' = 0)."""
+    return float(orifice(pressure, k)[1])

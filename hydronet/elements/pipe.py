@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from hydronet.errors import InputError
 from hydronet.units import G
 
 REFERENCE_VELOCITY = 0.3  # m/s; friction of a pipe that carries no steady flow is taken here
@@ -62,3 +65,119 @@ def segment_resistance(friction_factor: float, segment_length: float, diameter: 
     """R = f dx / (2 g D A²) [s²/m⁵]: head loss of one segment is R Q |Q|."""
     area = math.pi * diameter**2 / 4.0
     return friction_factor * segment_length / (2.0 * G * diameter * area**2)
+
+
+# ---------------------------------------------------------------- frequency view
+#
+# Linearised about the steady state, a pipe of area A, wave speed a and length L obeys, in
+# Laplace variable s with head h [m] and flow q [m³/s] (positive along the pipe):
+#
+#     dh/dx = -Z(s) q,   dq/dx = -Y(s) h,   Y = C s,  C = gA/a²,  Z = L_i s + R (+ unsteady)
+#
+# with L_i = 1/(gA) the fluid inertance and R the linearised friction per unit length
+# (Wylie & Streeter 1993, ch. 12; Chaudhry, *Applied Hydraulic Transients*, 3rd ed., ch. 8).
+# Its solution between the ends 1 and 2 is the transfer matrix of the source paper's eq. 13
+# (there in pressure; here in head), with γ = sqrt(Z Y), Zc = Z/γ and Γ = γ L:
+#
+#     [h1]   [cosh Γ      Zc sinh Γ] [h2]
+#     [q1] = [sinh Γ / Zc   cosh Γ ] [q2]
+#
+# Frictionless, γ = s/a and Zc = a/(gA) = B, the MOC's characteristic impedance.
+
+FREQUENCY_FRICTION = ("steady", "none", "laminar", "unsteady")
+HEADLOSS_EXPONENT = {"D-W": 2.0, "H-W": 1.852, "C-M": 2.0}  # h_f ∝ Q^n
+LAMINAR_REYNOLDS = 2300.0  # below this a pipe's small-signal friction is laminar
+KINEMATIC_VISCOSITY = 1.0e-6  # m²/s, water at 20 °C
+
+
+def linearised_resistance(headloss, flow, length, exponent: float = 2.0):
+    """R = n·h_f/(|Q|·L) [s/m³ per m]: d(h_f/L)/dQ of a loss law h_f ∝ |Q|^n at the steady
+    head loss h_f [m] and flow Q [m³/s]; zero where the pipe carries no flow (the slope of
+    |Q|^n, n > 1, vanishes at Q = 0). Works on scalars and arrays."""
+    q = np.abs(np.asarray(flow, dtype=float))
+    hf = np.abs(np.asarray(headloss, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(q > 0.0, exponent * hf / (q * np.asarray(length, dtype=float)), 0.0)
+    return r
+
+
+def vardy_brown_decay(reynolds):
+    """B* of the Vardy–Brown weighting function for smooth-pipe turbulent flow,
+    W(τ) = A* exp(-B* τ)/sqrt(τ), A* = 1/(2 sqrt(π)), B* = Re^κ/12.86,
+    κ = log10(15.29/Re^0.0567), τ = ν t / r² (Vardy & Brown, J. Sound Vib. 259(5),
+    1011–1036, 2003)."""
+    re = np.maximum(np.asarray(reynolds, dtype=float), 1.0)
+    kappa = np.log10(15.29 / re**0.0567)
+    return re**kappa / 12.86
+
+
+def laminar_factor(s, diameter, viscosity: float = KINEMATIC_VISCOSITY):
+    """Z/(L_i s) of laminar flow with its full velocity profile, 1/(1 - 2 I1(β)/(β I0(β))),
+    β = r sqrt(s/ν) (the exact laminar model, Brown 1962; D'Souza & Oldenburger 1964; its
+    time-domain form is Zielke's weighting function, Zielke, J. Basic Eng. 90, 109–115,
+    1968). Its s → 0 limit is the Poiseuille resistance 8ν/(g A r²)."""
+    from scipy.special import ive
+
+    beta = (np.asarray(diameter, dtype=float) / 2.0) * np.sqrt(s / viscosity + 0j)
+    ratio = ive(1, beta) / ive(0, beta)  # I1/I0, exponentially scaled: no overflow
+    return 1.0 / (1.0 - 2.0 * ratio / beta)
+
+
+def series_impedance(s, diameter, resistance, friction: str = "steady", reynolds=0.0,
+                     viscosity: float = KINEMATIC_VISCOSITY):
+    """Series impedance per unit length Z(s) [s/m³ per m] of pipes (arrays broadcast).
+
+    ``friction``: 'none' Z = L_i s; 'steady' Z = L_i s + R (``resistance`` from
+    :func:`linearised_resistance`); 'laminar' the exact laminar model of
+    :func:`laminar_factor` for every pipe (R is not used: it is part of the model);
+    'unsteady' the laminar model where Re < LAMINAR_REYNOLDS, elsewhere
+    Z = L_i s (1 + 4 W̃(ŝ)) + R with W̃ the Laplace transform of the Vardy–Brown weighting
+    function, W̃(ŝ) = 1/(2 sqrt(ŝ + B*)), ŝ = s r²/ν — the wall shear's convolution with
+    the flow's acceleration, which vanishes at s → 0 so the steady R is not counted twice.
+    """
+    d = np.asarray(diameter, dtype=float)
+    inertance = 1.0 / (G * math.pi * d**2 / 4.0)
+    if friction == "none":
+        return inertance * s + 0.0 * d
+    if friction == "steady":
+        return inertance * s + np.asarray(resistance, dtype=float)
+    if friction == "laminar":
+        return inertance * s * laminar_factor(s, d, viscosity)
+    if friction == "unsteady":
+        re = np.asarray(reynolds, dtype=float) + 0.0 * d
+        s_hat = s * (d / 2.0) ** 2 / viscosity
+        turbulent = inertance * s * (1.0 + 2.0 / np.sqrt(s_hat + vardy_brown_decay(re))) \
+            + np.asarray(resistance, dtype=float)
+        return np.where(re < LAMINAR_REYNOLDS, inertance * s * laminar_factor(s, d, viscosity),
+                        turbulent)
+    raise InputError(f"friction must be one of {FREQUENCY_FRICTION}, got {friction!r}")
+
+
+def propagation(s, diameter, wave_speed, z_series):
+    """(γ [1/m], Zc [s/m²]) of pipes: γ = sqrt(Z C s) with Re γ ≥ 0, Zc = Z/γ."""
+    d = np.asarray(diameter, dtype=float)
+    capacitance = G * math.pi * d**2 / 4.0 / np.asarray(wave_speed, dtype=float) ** 2
+    gamma = np.sqrt(z_series * capacitance * s + 0j)
+    gamma = np.where(gamma.real < 0.0, -gamma, gamma)
+    return gamma, z_series / gamma
+
+
+def transfer_matrix(s, length, diameter, wave_speed, z_series):
+    """The pipe's transfer matrix (seed eq. 13 in head and flow): [h1, q1] = T @ [h2, q2];
+    shape (..., 2, 2) over the pipes."""
+    gamma, zc = propagation(s, diameter, wave_speed, z_series)
+    g = gamma * np.asarray(length, dtype=float)
+    ch, sh = np.cosh(g), np.sinh(g)
+    return np.stack([np.stack([ch, zc * sh], -1), np.stack([sh / zc, ch], -1)], -2)
+
+
+def nodal_admittance(s, length, diameter, wave_speed, z_series):
+    """(y_self, y_mutual) [m²/s] of pipes: the flows leaving the end nodes into the pipe,
+    [q1, -q2] = [[y_s, y_m], [y_m, y_s]] @ [h1, h2], from the transfer matrix:
+    y_s = coth Γ / Zc, y_m = -1/(Zc sinh Γ). Evaluated with e^{-Γ} (Re Γ ≥ 0), so long or
+    lossy pipes do not overflow."""
+    gamma, zc = propagation(s, diameter, wave_speed, z_series)
+    e = np.exp(-gamma * np.asarray(length, dtype=float))
+    e2 = e * e
+    den = zc * (1.0 - e2)
+    return (1.0 + e2) / den, -2.0 * e / den

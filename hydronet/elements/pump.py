@@ -178,3 +178,16 @@ def pump_torque(alpha, v, wb, t0):
     r2 = alpha * alpha + v * v
     w, dw = suter(wb, t0, math.atan2(v, alpha))
     return r2 * w, 2.0 * v * w + alpha * dw, 2.0 * alpha * w - v * dw
+
+
+# ---------------------------------------------------------------- frequency view
+
+
+def conductance(alpha: float, v: float, q_rated: float, h_rated: float, wh: np.ndarray,
+                t0: int = 0) -> float:
+    """Small-signal conductance g = -1/(dH/dQ) [m²/s] of a running pump at speed ratio α
+    and flow ratio v, on the same Suter characteristic the transient uses; the speed is
+    held (the motor keeps it), so q' = g (h_u' - h_d'). A falling curve gives g > 0
+    (passive); a flat one a short (inf); a rising one g < 0 (it feeds oscillations)."""
+    slope = pump_head(alpha, v, h_rated, wh, t0)[1] / q_rated  # dH_gain/dQ [s/m²]
+    return math.inf if slope == 0.0 else -1.0 / slope

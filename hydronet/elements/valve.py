@@ -86,3 +86,35 @@ def head_loss(k, q):
     """Head loss k·Q|Q| [m] of an open valve and its derivative dH/dQ (kept > 0 at Q = 0
     so that Newton's Jacobian stays regular)."""
     return k * q * abs(q), 2.0 * k * max(abs(q), 1e-9)
+
+
+# ---------------------------------------------------------------- frequency view
+# A device between nodes u and d linearised about its steady flow Q0 passes
+# q' = g (h_u' - h_d') [m³/s]: g [m²/s] is its small-signal conductance, math.inf a short
+# (the two nodes move together), 0.0 an open circuit (left out of the network).
+
+
+def conductance(k: float, q: float) -> float:
+    """g = 1/(dH/dQ) = 1/(2 k |Q|) [m²/s] of the loss law H_u - H_d = k Q|Q| held at its
+    steady resistance k [s²/m⁵] and flow q [m³/s]; a shut valve (k = inf) gives 0, a
+    loss-free or flowless open valve (slope 0) is a short (inf)."""
+    if not k < math.inf:
+        return 0.0
+    slope = 2.0 * k * abs(q)
+    return math.inf if slope <= 0.0 else 1.0 / slope
+
+
+def check_valve_conductance(is_open: bool) -> float:
+    """A check valve about its steady state: open, it adds no loss (a short, inf; its disc
+    moves only on flow reversal, which a small signal about a forward flow never reaches);
+    shut, it passes nothing (0)."""
+    return math.inf if is_open else 0.0
+
+
+def opening_sensitivity(k_full: float, k: float, tau: float, q: float) -> float:
+    """dQ/dτ [m³/s] of a valve at fixed heads: with k(τ) = k_full/τ² + k_offset,
+    dQ/dτ = -(dk/dτ) Q|Q| / (2 k |Q|) = k_full Q / (τ³ k). The small-signal flow of an
+    opening oscillation τ' is then q' = g (h_u' - h_d') + (dQ/dτ) τ'."""
+    if not (tau > 0.0 and 0.0 < k < math.inf):
+        return 0.0
+    return k_full * q / (tau**3 * k)

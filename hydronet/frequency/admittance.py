@@ -1,0 +1,351 @@
+"""The sparse nodal admittance matrix Y(ω) of a whole network, linearised about its steady
+state, and its solution at many frequencies.
+
+Small-signal heads h' [m] at the unknown nodes and external flow injections q' [m³/s]
+satisfy Y(ω) h' = q', every element adding the flows it draws from its nodes:
+
+* pipe: its 2x2 nodal admittance from the transfer matrix (``elements.pipe``, seed eq. 13),
+  friction linearised about the pipe's steady flow (or frequency-dependent);
+* valve, pump, check valve: a conductance g (``elements.valve``/``elements.pump``) from the
+  same loss law and Suter characteristic the transient uses, at the same steady state (the
+  coefficients come from ``transient.assemble``, so both views share one linearisation
+  point); a zero slope (open check valve, loss-free valve) merges its two nodes, a shut
+  device is left out;
+* pilot-operated valve (card model ``pilot_fcv``/``pilot_prv``): the 2x2 frequency-dependent
+  admittance ``elements.pilot_valve.nodal_admittance`` of its linearised dynamics;
+* reservoir: fixed head (h' = 0, eliminated); tank: A_tank·s; fixed demand: nothing
+  (q' = 0); emitter or orifice-type demand: dq/dh at its steady pressure.
+
+The sparsity pattern is built once; each frequency only refills the values and factorises
+(SuperLU).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from hydronet.elements import junction as junction_law
+from hydronet.elements import pilot_valve as pilot_law
+from hydronet.elements import pipe as pipe_law
+from hydronet.elements import pump as pump_law
+from hydronet.elements import valve as valve_law
+from hydronet.errors import InputError, ModelError
+from hydronet.network.model import Network
+from hydronet.steady import SteadyState, steady
+from hydronet.transient import kernels as K
+from hydronet.transient.assemble import DEMAND_MODELS, assemble
+from hydronet.transient.grid import make_grid
+from hydronet.units import G
+
+FIXED = -1  # index of a node whose head is fixed (a reservoir, or shorted to one)
+ISOLATED = -2  # index of a node no open element reaches
+
+
+class NetworkAdmittance:
+    """Y(ω) of ``net`` about ``steady_state`` (computed when not given).
+
+    Parameters
+    ----------
+    friction : {'steady', 'none', 'laminar', 'unsteady'}
+        Pipe friction (``elements.pipe.series_impedance``). 'steady' linearises the steady
+        loss law h_f ∝ Q^n with n from the network's headloss formula (2 D-W and C-M,
+        1.852 H-W).
+    demand_model : {'fixed', 'orifice'}
+        As in :class:`hydronet.Transient`: fixed demands draw no small-signal flow,
+        orifice demands q = q0 sqrt(p/p0) draw dq/dh.
+    viscosity : float
+        Kinematic viscosity [m²/s] for the frequency-dependent friction models.
+    without : iterable of link ids
+        Links left out of Y (e.g. a valve, to see the network from its two nodes).
+    """
+
+    def __init__(self, net: Network, steady_state: SteadyState | None = None,
+                 friction: str = "steady", demand_model: str = "fixed",
+                 viscosity: float = pipe_law.KINEMATIC_VISCOSITY, without=()):
+        if friction not in pipe_law.FREQUENCY_FRICTION:
+            raise InputError(f"friction must be one of {pipe_law.FREQUENCY_FRICTION}, "
+                             f"got {friction!r}")
+        if demand_model not in DEMAND_MODELS:
+            raise InputError(f"demand_model must be one of {DEMAND_MODELS}, "
+                             f"got {demand_model!r}")
+        self.net = net
+        self.state = steady(net) if steady_state is None else steady_state
+        self.friction = friction
+        self.viscosity = float(viscosity)
+        self.without = frozenset(without)
+        for link in self.without:
+            net.link_kind(link)
+        lengths = net.pipes["length"]
+        one_segment = make_grid(lengths, net.pipes["wave_speed"],
+                                dt=10.0 * float((lengths / net.pipes["wave_speed"]).max()))
+        model = assemble(net, self.state, one_segment, demand_model)
+        self.model = model  # the transient's assembly: the linearisation point
+        a = model.arrays
+        self._group = _merge_shorts(model, self._device_conductances(model))
+        self._build(model, net, a)
+
+    # ------------------------------------------------------------------ public
+    @property
+    def size(self) -> int:
+        """Number of unknown heads (nodes after merging shorts and eliminating reservoirs)."""
+        return self._n
+
+    def index(self, node: str) -> int:
+        """Row of ``node`` in Y, or FIXED for a fixed-head node; InputError if unknown,
+        ModelError if no open element reaches it."""
+        self.net.require_node(node)
+        i = self._row[self.model.node_index[node]]
+        if i == ISOLATED:
+            raise ModelError(f"{self.net.name}: node {node!r} is isolated at the steady state "
+                             f"(every link to it is closed)")
+        return int(i)
+
+    def matrix(self, freq: float) -> sp.csc_matrix:
+        """Y at frequency ``freq`` [Hz] (> 0), a complex CSC matrix [m²/s]."""
+        return self.matrix_s(2j * math.pi * float(freq))
+
+    def matrix_s(self, s: complex) -> sp.csc_matrix:
+        """Y at the complex Laplace variable ``s`` [1/s] (analytic continuation off the
+        imaginary axis, for pole searches)."""
+        s = complex(s)
+        values = [self._const]
+        if self._p_len.size:
+            z = pipe_law.series_impedance(s, self._p_dia, self._p_R, self.friction,
+                                          self._p_re, self.viscosity)
+            ys, ym = pipe_law.nodal_admittance(s, self._p_len, self._p_dia, self._p_a, z)
+            values.append(np.concatenate([ys, ys, ym, ym]))
+        values.append(junction_law.tank_admittance(self._tank_area, s))
+        for pilot in self._pilots:
+            values.append(_pilot_stamp(pilot, s))
+        data = self._scatter @ np.concatenate(values)
+        return sp.csc_matrix((data, self._indices, self._indptr), shape=(self._n, self._n))
+
+    def impedance_matrix(self, nodes, s: complex) -> np.ndarray:
+        """Z (k, k) [s/m²] between ``nodes`` at complex s: head answers at the nodes to unit
+        injections at each of them (rows, columns in the given order; 0 at fixed heads)."""
+        rows = np.array([self.index(n) for n in nodes])
+        rhs = np.zeros((self._n, len(rows)), dtype=complex)
+        live = np.flatnonzero(rows >= 0)
+        rhs[rows[live], live] = 1.0
+        x = splu(self.matrix_s(s)).solve(rhs)
+        out = np.zeros((len(rows), len(rows)), dtype=complex)
+        out[np.ix_(live, live)] = x[np.ix_(rows[live], live)]
+        return out
+
+    def solve(self, freq: float, rhs: np.ndarray) -> np.ndarray:
+        """h' [m] at every unknown node for injections ``rhs`` [m³/s] (n,) or (n, k)."""
+        lu = splu(self.matrix(freq))
+        return lu.solve(np.asarray(rhs, dtype=complex))
+
+    def injection(self, excite: str) -> np.ndarray:
+        """Right-hand side of a unit excitation: a node id injects 1 m³/s there; a valve id
+        opens that valve by a unit relative opening τ' (its flow changes by dQ/dτ at fixed
+        heads, ``elements.valve.opening_sensitivity``)."""
+        rhs = np.zeros(self._n, dtype=complex)
+        if excite in self.net.nodes.index:
+            i = self.index(excite)
+            if i >= 0:
+                rhs[i] = 1.0
+            return rhs
+        if excite in self._valve_excitation:
+            u, d, dq_dtau = self._valve_excitation[excite]
+            if u >= 0:
+                rhs[u] -= dq_dtau
+            if d >= 0:
+                rhs[d] += dq_dtau
+            return rhs
+        if excite in self.net.valves.index:
+            raise InputError(f"{self.net.name}: valve {excite!r} cannot be excited: it is shut "
+                             f"or loss-free at the steady state (or pilot-operated)")
+        raise InputError(f"{self.net.name}: excitation {excite!r} is neither a node nor a valve")
+
+    # ------------------------------------------------------------------ build
+    def _device_conductances(self, model) -> np.ndarray:
+        a = model.arrays
+        g = np.zeros(len(model.device_ids))
+        for j in range(len(model.device_ids)):
+            kind = a["d_type"][j]
+            if model.device_links[j] in self.without:
+                g[j] = 0.0
+            elif kind == K.PILOT:
+                g[j] = np.nan  # stamped by its own 2x2 admittance
+            elif kind == K.CHECK:
+                g[j] = valve_law.check_valve_conductance(bool(a["d_cvs"][j]))
+            elif kind == K.VALVE:
+                g[j] = valve_law.conductance(float(a["d_k"][j]), float(a["d_Q"][j]))
+            elif kind == K.PUMP:
+                if a["d_cv"][j] and not a["d_cvs"][j]:
+                    g[j] = 0.0
+                else:
+                    qr = float(a["d_QR"][j])
+                    g[j] = pump_law.conductance(float(a["d_alpha"][j]), float(a["d_Q"][j]) / qr,
+                                                qr, float(a["d_HR"][j]), a["wh"],
+                                                int(a["d_tab"][j]))
+        self._g = g
+        return g
+
+    def _build(self, model, net: Network, a: dict) -> None:
+        group = self._group
+        n_nodes = len(model.node_ids)
+        fixed = np.zeros(n_nodes, bool)
+        fixed[group[a["n_type"] == K.RESERVOIR]] = True
+
+        def stamp(u, d):
+            """Entries of a two-port between model nodes u, d (group ids), in order
+            (u,u), (d,d), (u,d), (d,u); fixed ends drop out (marked -1)."""
+            gu, gd = group[u], group[d]
+            fu, fd = fixed[gu], fixed[gd]
+            return [(gu, gu, not fu), (gd, gd, not fd), (gu, gd, not (fu or fd)),
+                    (gd, gu, not (fu or fd))]
+
+        const_entries, const_values = [], []
+        for j, g in enumerate(self._g):
+            if g == 0.0 or math.isinf(g) or math.isnan(g):
+                continue
+            u, d = a["d_nu"][j], a["d_nd"][j]
+            for (r, c, keep), v in zip(stamp(u, d), (g, g, -g, -g), strict=True):
+                if keep:
+                    const_entries.append((r, c))
+                    const_values.append(v)
+        for i in range(n_nodes):
+            if a["n_type"][i] == K.JUNCTION and a["n_ko0"][i] > 0.0:
+                gi = group[i]
+                g = junction_law.orifice_conductance(float(a["n_ko0"][i]),
+                                                     float(a["n_H"][i] - a["n_z"][i]))
+                if g > 0.0 and not fixed[gi]:
+                    const_entries.append((gi, gi))
+                    const_values.append(g)
+        # pipes
+        pipe_ids = model.pipe_ids
+        pipes = net.pipes.loc[pipe_ids]
+        flows = self.state.flow.reindex(pipe_ids).to_numpy(dtype=float)
+        hf = a["p_R"] * flows * np.abs(flows)  # one segment: p_R is the pipe's h_f/(Q|Q|)
+        exponent = pipe_law.HEADLOSS_EXPONENT.get(net.wn.options.hydraulic.headloss, 2.0)
+        length = pipes["length"].to_numpy(dtype=float)
+        dia = pipes["diameter"].to_numpy(dtype=float)
+        r_lin = pipe_law.linearised_resistance(hf, flows, length, exponent)
+        reynolds = 4.0 * np.abs(flows) / (math.pi * dia * self.viscosity)
+        pipe_entries = [[], [], [], []]
+        keep_pipe = np.zeros((4, len(pipe_ids)), bool)
+        for i in range(len(pipe_ids)):
+            for k, (r, c, keep) in enumerate(stamp(a["p_nu"][i], a["p_nd"][i])):
+                pipe_entries[k].append((r, c))
+                keep_pipe[k, i] = keep and pipe_ids[i] not in self.without
+        tank_nodes = [i for i in range(n_nodes) if a["n_type"][i] == K.TANK
+                      and not fixed[group[i]]]
+        self._tank_area = np.array([a["n_area"][i] for i in tank_nodes])
+        tank_entries = [(group[i], group[i]) for i in tank_nodes]
+        pilots, pilot_entries, pilot_keep = [], [], []
+        for j, did in enumerate(model.device_ids):
+            if a["d_type"][j] != K.PILOT or model.device_links[j] in self.without:
+                continue
+            if not hasattr(pilot_law, "nodal_admittance"):
+                raise ModelError(f"{net.name}: pilot valve {did!r}: its linearisation "
+                                 f"(pilot_valve.nodal_admittance) is not available yet")
+            u, d = int(a["d_nu"][j]), int(a["d_nd"][j])
+            k = int(a["d_pilot"][j])
+            par = a["pilot_par"][k]
+            p1 = float(pilot_law.pressure_of(a["n_H"][u], a["n_z"][u], par))
+            p2 = float(pilot_law.pressure_of(a["n_H"][d], a["n_z"][d], par))
+            pilots.append(_pilot_model(par, a["pilot_z"][k].copy(), p1, p2))
+            e = stamp(u, d)
+            # Y_dev ravelled row-major: (u,u), (u,d), (d,u), (d,d)
+            for r, c, keep in (e[0], e[2], e[3], e[1]):
+                pilot_entries.append((r, c))
+                pilot_keep.append(keep)
+        self._pilots = pilots
+
+        # which groups are unknowns: not fixed, and touched by some entry
+        touched = set()
+        for r, c in const_entries + tank_entries:
+            touched.update((r, c))
+        for k in range(4):
+            for (r, c), keep in zip(pipe_entries[k], keep_pipe[k], strict=True):
+                if keep:
+                    touched.update((r, c))
+        for (r, c), keep in zip(pilot_entries, pilot_keep, strict=True):
+            if keep:
+                touched.update((r, c))
+        unknown = sorted(gid for gid in touched if not fixed[gid])
+        row_of_group = np.full(n_nodes, ISOLATED, np.int64)
+        row_of_group[fixed] = FIXED
+        row_of_group[unknown] = np.arange(len(unknown))
+        self._row = row_of_group[group]
+        self._n = len(unknown)
+        if self._n == 0:
+            raise ModelError(f"{net.name}: no node has an unknown head (all are fixed)")
+
+        # value vector layout: const | pipes (4 blocks) | tanks | pilots; drop fixed entries
+        all_entries = const_entries + [e for blk in pipe_entries for e in blk] + \
+            tank_entries + pilot_entries
+        keep_all = np.concatenate([np.ones(len(const_entries), bool), keep_pipe.ravel(),
+                                   np.ones(len(tank_entries), bool),
+                                   np.array(pilot_keep, bool)])
+        rc = np.array(all_entries, np.int64).reshape(-1, 2)
+        r = row_of_group[rc[:, 0]]
+        c = row_of_group[rc[:, 1]]
+        keep_all &= (r >= 0) & (c >= 0)
+        positions = np.flatnonzero(keep_all)
+        key = c[positions] * self._n + r[positions]  # column-major: CSC order once sorted
+        unique, inverse = np.unique(key, return_inverse=True)
+        self._scatter = sp.csr_matrix((np.ones(len(positions)), (inverse, positions)),
+                                      shape=(len(unique), len(keep_all)))
+        self._indices = (unique % self._n).astype(np.int32)
+        col = unique // self._n
+        self._indptr = np.searchsorted(col, np.arange(self._n + 1)).astype(np.int32)
+        self._const = np.array(const_values, dtype=complex)
+        self._p_len, self._p_dia, self._p_R, self._p_re = length, dia, r_lin, reynolds
+        self._p_a = pipes["wave_speed"].to_numpy(dtype=float)
+
+        # valve opening excitations
+        self._valve_excitation = {}
+        for j, did in enumerate(model.device_ids):
+            if a["d_type"][j] != K.VALVE or did not in net.valves.index:
+                continue
+            sens = valve_law.opening_sensitivity(float(a["d_kfull"][j]), float(a["d_k"][j]),
+                                                 float(a["d_tau0"][j]), float(a["d_Q"][j]))
+            if sens != 0.0 and self._g[j] > 0.0:
+                self._valve_excitation[did] = (int(self._row[a["d_nu"][j]]),
+                                               int(self._row[a["d_nd"][j]]), sens)
+
+
+def _merge_shorts(model, g: np.ndarray) -> np.ndarray:
+    """Group id of every model node: nodes joined by a short (g = inf) share one head."""
+    parent = np.arange(len(model.node_ids))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    a = model.arrays
+    for j in range(len(g)):
+        if math.isinf(g[j]):
+            ru, rd = find(a["d_nu"][j]), find(a["d_nd"][j])
+            if ru != rd:
+                parent[max(ru, rd)] = min(ru, rd)
+    return np.array([find(i) for i in range(len(parent))], np.int64)
+
+
+def _pilot_model(par: np.ndarray, z: np.ndarray, p1: float, p2: float) -> tuple:
+    """What a pilot valve's stamp needs: its parameters, equilibrium, port pressures [Pa]
+    and, when the valve library offers it, its state-space linearisation (once)."""
+    linear = pilot_law.linearise(par, z, p1, p2) if hasattr(pilot_law, "linearise") else None
+    return par, z, p1, p2, linear
+
+
+def _pilot_stamp(pilot: tuple, s: complex) -> np.ndarray:
+    """The valve's 2x2 admittance at s, ravelled row-major: on the imaginary axis through
+    ``pilot_valve.nodal_admittance(par, z, p1, p2, ω)``, elsewhere from its state-space
+    model (``pilot_valve.port_admittance``)."""
+    par, z, p1, p2, linear = pilot
+    if s.real == 0.0 or linear is None or not hasattr(pilot_law, "port_admittance"):
+        y = pilot_law.nodal_admittance(par, z, p1, p2, s.imag)
+    else:
+        y = pilot_law.port_admittance(linear, s, float(par[pilot_law.RHO]) * G)
+    return np.asarray(y, dtype=complex).ravel()
