@@ -1,0 +1,367 @@
+"""The per-node study: DOE -> simulations -> surrogate -> optimiser -> verified front.
+
+For every location, independently (their simulations share one dask batch per round):
+
+1. the study's optimal Latin hypercube (:func:`hydronet.optimise.doe.latin_hypercube`,
+   seeded) plus the card's own design (the "before" of the figures) are simulated in every
+   scenario;
+2. the surrogate is fitted to the designs whose scenarios all succeeded (objectives and
+   constraint values as outputs) and scored by k-fold cross-validation;
+3. the optimiser runs on the surrogate; from the non-dominated set of its final population
+   up to ``front_points`` members (schemes A, B, C, the knee, then spread) are re-simulated;
+4. the surrogate's error on them is the mean relative error |pred - sim| / |sim| per
+   objective; if the worst objective's is below ``tolerance`` the location has converged,
+   otherwise the verified points join the training set and step 2 repeats, up to
+   ``max_rounds`` rounds (the budget).
+
+The design written to ``per_node.csv`` applies the study's ``choose`` scheme to the
+*simulated* objectives of the last round's verified members that meet the constraints
+(all verified members if none does; ``feasible`` says so).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from hydronet.optimise import pareto, problem
+from hydronet.optimise.executor import Executor
+from hydronet.optimise.plugins import make_optimiser, make_surrogate
+from hydronet.optimise.study import SCHEME_OBJECTIVE, Study, load_study
+
+CV_FOLDS = 5
+
+
+@dataclass
+class _Location:
+    """What the driver keeps per location."""
+
+    link: str
+    designs: list[dict] = field(default_factory=list)  # every design simulated so far
+    labels: list[str] = field(default_factory=list)  # "doe", "baseline", "round<r>"
+    front: pd.DataFrame | None = None  # the last verified front
+    status: str = "running"
+    rounds: int = 0
+    front_error: float = float("nan")  # worst objective's mean relative error, last round
+
+
+@dataclass
+class StudyResult:
+    """Tables written by :func:`run_study` (also in ``out``)."""
+
+    pareto: pd.DataFrame
+    per_node: pd.DataFrame
+    surrogate_metrics: pd.DataFrame
+    evaluations: pd.DataFrame
+    failures: pd.DataFrame
+    computed: int  # evaluations simulated by this run (the rest came from the store)
+    reused: int
+
+
+def run_study(study: Study | str | Path, out: str | Path, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = False,
+              stop_after: int | None = None, figures: bool = True) -> StudyResult:
+    """Run (or resume) a study; write its outputs to ``out`` (see the module docstring)."""
+    from hydronet.optimise.doe import latin_hypercube
+
+    study = study if isinstance(study, Study) else load_study(study)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = _logger(progress)
+    net = problem.load_network(str(study.network), study.wave_speed)
+    links = problem.resolve_locations(study, net)
+    doe = latin_hypercube(study.bounds, study.samples, study.seed)
+    names = [v.name for v in study.variables]
+    locations = []
+    for link in links:
+        loc = _Location(link)
+        loc.designs = [dict(zip(names, map(float, row), strict=True))
+                       for row in doe[names].to_numpy()] + [_baseline(study, net, link)]
+        loc.labels = ["doe"] * len(doe) + ["baseline"]
+        locations.append(loc)
+    log(f"study {study.name}: {len(links)} location(s), {len(doe)} DOE designs x "
+        f"{len(study.scenarios)} scenario(s)")
+    metrics: list[dict] = []
+    counts = {"computed": set(), "seen": set()}
+    with Executor(out / "evaluations", workers=workers, scheduler=scheduler,
+                  retries=study.retries, progress=progress, stop_after=stop_after) as ex:
+        records = _simulate(ex, study, locations, counts, "DOE")
+        for rnd in range(1, study.max_rounds + 1):
+            active = [loc for loc in locations if loc.status == "running"]
+            if not active:
+                break
+            pending = {}
+            for loc in active:
+                front = _optimise(study, loc, records, rnd, metrics)
+                if front is None:
+                    loc.status = "failed: no successful evaluations"
+                    continue
+                loc.front, loc.rounds = front, rnd
+                pending[loc.link] = len(loc.designs)
+                loc.designs += front[names].to_dict("records")
+                loc.labels += [f"round{rnd}"] * len(front)
+            records = _simulate(ex, study, locations, counts, f"round {rnd}")
+            for loc in active:
+                if loc.link in pending:
+                    _verify(study, loc, records, pending[loc.link], rnd, metrics)
+                    log(f"  {loc.link} round {rnd}: {loc.status}")
+        for loc in locations:
+            if loc.status == "running":
+                loc.status = "budget spent"
+    counts = {"computed": len(counts["computed"]),
+              "reused": len(counts["seen"] - counts["computed"])}
+    result = _outputs(study, locations, records, metrics, counts, out)
+    if figures:
+        _figures(study, locations, records, result, out)
+    log(f"wrote {out}/ (pareto.csv, per_node.csv, surrogate_metrics.csv, figures); "
+        f"{counts['computed']} evaluations simulated, {counts['reused']} reused")
+    return result
+
+
+def _logger(progress: bool):
+    def log(message: str) -> None:
+        if progress:
+            print(message, file=sys.stderr)
+    return log
+
+
+def _baseline(study: Study, net, link: str) -> dict:
+    """The card's own design at ``link`` in the variables' units."""
+    from hydronet.network.catalogue import catalogue
+
+    card = net.cards.get(link)
+    card = card if card is not None and card.id == study.card else catalogue()[study.card]
+    params = {**card.params, **study.card_overrides}
+    return {v.name: float(params[v.key]) / v.factor for v in study.variables}
+
+
+def _simulate(ex: Executor, study: Study, locations: list[_Location], counts: dict,
+              desc: str) -> dict:
+    specs = [problem.spec(study, loc.link, d, sc) for loc in locations for d in loc.designs
+             for sc in study.scenarios]
+    summary = ex.run(specs, desc=desc)
+    counts["computed"].update(summary.computed)
+    counts["seen"].update(summary.records)
+    return summary.records
+
+
+def _design_records(study: Study, loc: _Location, records: dict, design: dict) -> list[dict]:
+    return [records[problem.spec(study, loc.link, design, sc)["key"]]
+            for sc in study.scenarios]
+
+
+def _values(study: Study, loc: _Location, records: dict, design: dict) -> dict | None:
+    """Aggregated objectives/constraints of a design, None if a scenario failed."""
+    recs = _design_records(study, loc, records, design)
+    if any(r["status"] != "ok" for r in recs):
+        return None
+    return problem.aggregate(study, recs)
+
+
+def _training(study: Study, loc: _Location, records: dict):
+    outputs = study.objectives + study.constraints
+    X, Y = [], []
+    for d in loc.designs:
+        v = _values(study, loc, records, d)
+        if v is not None:
+            X.append([d[n] for n in study.bounds])
+            Y.append([v[o] for o in outputs])
+    return np.array(X, float), np.array(Y, float)
+
+
+def _optimise(study: Study, loc: _Location, records: dict, rnd: int,
+              metrics: list) -> pd.DataFrame | None:
+    """Fit, cross-validate, optimise on the surrogate; the front members to verify."""
+    from pymoo.core.problem import Problem
+    from pymoo.optimize import minimize
+
+    X, Y = _training(study, loc, records)
+    if len(X) < 3:
+        return None
+    n_obj = len(study.objectives)
+    metrics += _cross_validate(study, loc.link, rnd, X, Y)
+    model = make_surrogate(study.surrogate, study.seed, str(study.path)).fit(X, Y)
+    bounds = np.array(list(study.bounds.values()), float)
+
+    class OnSurrogate(Problem):
+        def __init__(self):
+            super().__init__(n_var=len(bounds), n_obj=n_obj,
+                             n_ieq_constr=Y.shape[1] - n_obj, xl=bounds[:, 0],
+                             xu=bounds[:, 1])
+
+        def _evaluate(self, x, out, *args, **kwargs):
+            p = model.predict(x)
+            out["F"] = p[:, :n_obj]
+            if Y.shape[1] > n_obj:
+                out["G"] = p[:, n_obj:]
+
+    algorithm, generations = make_optimiser(study.optimiser, study.seed, str(study.path))
+    res = minimize(OnSurrogate(), algorithm, ("n_gen", generations),
+                   seed=study.seed + rnd, verbose=False)
+    pop_x = np.asarray(res.pop.get("X"), float)
+    pop_x, unique = np.unique(np.round(pop_x, 10), axis=0, return_index=True)
+    pred = model.predict(pop_x)
+    rows = pareto.non_dominated(pred[:, :n_obj], pred[:, n_obj:] if Y.shape[1] > n_obj
+                                else None)
+    chosen = pareto.select(pred[rows, :n_obj], study.objectives, study.front_points)
+    frame = pd.DataFrame(pop_x[rows[list(chosen)]], columns=list(study.bounds))
+    frame.insert(0, "scheme", list(chosen.values()))
+    for j, name in enumerate(study.objectives + study.constraints):
+        frame[f"{name}_predicted"] = pred[rows[list(chosen)], j]
+    return frame
+
+
+def _cross_validate(study: Study, link: str, rnd: int, X, Y) -> list[dict]:
+    from sklearn.model_selection import KFold
+
+    k = min(CV_FOLDS, len(X))
+    pred = np.full_like(Y, np.nan)
+    for train, test in KFold(k, shuffle=True, random_state=study.seed).split(X):
+        model = make_surrogate(study.surrogate, study.seed, str(study.path))
+        pred[test] = model.fit(X[train], Y[train]).predict(X[test])
+    rows = []
+    for j, name in enumerate(study.objectives + study.constraints):
+        err = pred[:, j] - Y[:, j]
+        ss = np.sum((Y[:, j] - Y[:, j].mean()) ** 2)
+        rows.append(dict(location=link, round=rnd, output=name, n_train=len(X),
+                         surrogate=study.surrogate["name"], cv_folds=k,
+                         cv_mae=float(np.mean(np.abs(err))), cv_mse=float(np.mean(err**2)),
+                         cv_rmse=float(np.sqrt(np.mean(err**2))),
+                         cv_r2=float(1.0 - np.sum(err**2) / ss) if ss > 0 else np.nan))
+    return rows
+
+
+def _verify(study: Study, loc: _Location, records: dict, first: int, rnd: int,
+            metrics: list) -> None:
+    front = loc.front
+    sims = [_values(study, loc, records, d) for d in loc.designs[first:]]
+    front["simulation_ok"] = [s is not None for s in sims]
+    for name in study.objectives + study.constraints + ["settled"]:
+        front[f"{name}_simulated" if name != "settled" else name] = [
+            np.nan if s is None else s[name] for s in sims]
+    front["feasible"] = [s is not None and all(s[c] <= 0.0 for c in study.constraints)
+                         for s in sims]
+    worst = 0.0
+    ok = front["simulation_ok"].to_numpy(bool)
+    for name in study.objectives + study.constraints:
+        err = pareto.relative_error(front[f"{name}_predicted"], front[f"{name}_simulated"])
+        mean = float(np.mean(err[ok])) if ok.any() else np.inf
+        if name in study.objectives:
+            worst = max(worst, mean)
+        row = next(m for m in metrics if m["location"] == loc.link and m["round"] == rnd
+                   and m["output"] == name)
+        row.update(front_points=int(ok.sum()), front_mean_rel_error=mean,
+                   front_max_rel_error=float(np.max(err[ok])) if ok.any() else np.inf)
+    if ok.all() and worst < study.tolerance:
+        loc.status = f"converged (front error {100 * worst:.1f} % < " \
+                     f"{100 * study.tolerance:.0f} %)"
+    else:
+        loc.status = "running"
+    loc.front_error = worst
+
+
+def _chosen(study: Study, front: pd.DataFrame) -> tuple[pd.Series | None, bool]:
+    ok = front[front["simulation_ok"]]
+    feasible = ok[ok["feasible"]]
+    pool = feasible if len(feasible) else ok
+    if not len(pool):
+        return None, False
+    cols = [f"{o}_simulated" for o in study.objectives]
+    if study.choose == "knee":
+        row = pareto.knee(pool[cols].to_numpy(float))
+    else:
+        row = int(np.argmin(pool[f"{SCHEME_OBJECTIVE[study.choose]}_simulated"].to_numpy()))
+    return pool.iloc[row], bool(len(feasible))
+
+
+def _outputs(study: Study, locations: list[_Location], records: dict, metrics: list,
+             counts: dict, out: Path) -> StudyResult:
+    names = list(study.bounds)
+    fronts, nodes, evaluations, failures = [], [], [], []
+    for loc in locations:
+        for design, label in zip(loc.designs, loc.labels, strict=True):
+            values = _values(study, loc, records, design)
+            evaluations.append(dict(location=loc.link, source=label, **design,
+                                    simulation_ok=values is not None, **(values or {})))
+            for rec in _design_records(study, loc, records, design):
+                if rec["status"] != "ok":
+                    failures.append(dict(location=loc.link, **design,
+                                         scenario=rec["spec"]["scenario"]["name"],
+                                         attempts=rec["attempts"], error=rec["error"],
+                                         key=rec["key"]))
+        base = _values(study, loc, records, loc.designs[loc.labels.index("baseline")])
+        node = dict(location=loc.link, status=loc.status, rounds=loc.rounds,
+                    evaluations=len(loc.designs) * len(study.scenarios),
+                    failed_designs=sum(_values(study, loc, records, d) is None
+                                       for d in loc.designs))
+        if loc.front is not None:
+            front = loc.front.copy()
+            front.insert(0, "location", loc.link)
+            front.insert(2, "round", loc.rounds)
+            fronts.append(front)
+            chosen, feasible = _chosen(study, loc.front)
+            node["scheme"] = study.choose
+            if chosen is not None:
+                node.update({n: chosen[n] for n in names})
+                node.update({f"{o}_simulated": chosen[f"{o}_simulated"]
+                             for o in study.objectives + study.constraints})
+                node.update(settled=chosen["settled"], feasible=feasible)
+        for o in study.objectives:
+            node[f"{o}_baseline"] = np.nan if base is None else base[o]
+        nodes.append(node)
+    result = StudyResult(
+        pareto=pd.concat(fronts, ignore_index=True) if fronts else pd.DataFrame(),
+        per_node=pd.DataFrame(nodes), surrogate_metrics=pd.DataFrame(metrics),
+        evaluations=pd.DataFrame(evaluations),
+        failures=pd.DataFrame(failures, columns=["location", *names, "scenario", "attempts",
+                                                 "error", "key"]),
+        computed=counts["computed"], reused=counts["reused"])
+    for name in ("pareto", "per_node", "surrogate_metrics", "evaluations", "failures"):
+        getattr(result, name).to_csv(out / f"{name}.csv", index=False)
+    settings = dict(study=str(study.path), name=study.name, seed=study.seed,
+                    network=str(study.network), network_sha=study.network_sha,
+                    card=study.card, surrogate=study.surrogate, optimiser=study.optimiser,
+                    samples=study.samples, tolerance=study.tolerance,
+                    max_rounds=study.max_rounds, computed=counts["computed"],
+                    reused=counts["reused"])
+    (out / "study.json").write_text(json.dumps(settings, indent=2, default=str))
+    return result
+
+
+def _figures(study: Study, locations: list[_Location], records: dict,
+             result: StudyResult, out: Path) -> None:
+    from hydronet.report import optimise_plots as plots
+
+    transient = next((sc for sc in study.scenarios if sc.kind == "transient"), None)
+    for loc in locations:
+        if loc.front is None:
+            continue
+        slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", loc.link).strip("_") or "link"
+        ev = result.evaluations[result.evaluations["location"] == loc.link]
+        front = result.pareto[result.pareto["location"] == loc.link]
+        plots.plot_fronts(ev, front, study.objectives, out / f"pareto_{slug}.png",
+                          title=f"{study.name}: {loc.link}")
+        plots.plot_parallel(front, list(study.bounds), study.objectives,
+                            out / f"parallel_{slug}.png", title=f"{study.name}: {loc.link}")
+        node = result.per_node[result.per_node["location"] == loc.link].iloc[0]
+        if transient is None or not all(n in node and pd.notna(node[n])
+                                        for n in study.bounds):
+            continue
+        series = {}
+        for label, design in (("before (card design)",
+                               loc.designs[loc.labels.index("baseline")]),
+                              (f"after (scheme {study.choose})",
+                               {n: float(node[n]) for n in study.bounds})):
+            rec = records.get(problem.spec(study, loc.link, design, transient)["key"])
+            if rec is not None and rec["status"] == "ok":
+                series[label] = (rec["result"]["series_t_s"],
+                                 rec["result"]["series_flow_t_per_h"])
+        plots.plot_responses(series, study.setpoint_t_per_h, transient.t_step_s,
+                             out / f"response_{slug}.png",
+                             title=f"{study.name}: {loc.link}, scenario {transient.name}")

@@ -1,0 +1,211 @@
+"""High-fidelity evaluation of a valve design at one location of a network.
+
+One *evaluation* is one scenario simulated for one design at one location:
+:func:`simulate` takes a plain-data spec (picklable, so it runs on any dask worker), loads
+the network once per process, puts the study's card with the design's parameters on the
+location's link (a copy of the network's cards; the shared network is never mutated) and
+returns the figures of the valve's flow in t/h (converted here, at the edge):
+
+* stable flow: steady scenarios take the coupled valve-network equilibrium
+  (:func:`hydronet.steady`); transient ones the mean over the last ``tail_s`` of the run;
+* peak flow and response time after the step (:func:`hydronet.transient.metrics.
+  step_response`); a design whose flow is still outside the ±band around its stable value
+  inside the tail window never settled: its response time is the run length after the step
+  and ``settled`` is False;
+* the largest and smallest gauge pressure head [m] of every node over the run.
+
+A run that fails (``SimulationError``, or ``ModelError`` when no steady state exists)
+raises; the executor retries and then reports it. :func:`aggregate` turns a design's
+scenario records into the study's objectives and constraint values (each <= 0 when met).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import json
+import math
+import warnings
+
+import numpy as np
+
+from hydronet.errors import InputError
+from hydronet.optimise.study import Study
+from hydronet.units import m3_per_s_to_t_per_h, mpa_to_head
+
+SERIES_POINTS = 400  # the valve flow of a transient run is kept at about this many points
+_NETWORKS: dict = {}  # per-process cache of loaded networks: (path, wave speed) -> Network
+
+
+def resolve_locations(study: Study, net=None) -> list[str]:
+    """The link ids the study optimises, checked against the network."""
+    net = net or load_network(str(study.network), study.wave_speed)
+    where = f"{study.path}: key 'locations"
+    kind, value = next(iter(study.locations.items()))
+    if kind == "links":
+        for link in value:
+            if link not in net.valves.index:
+                raise InputError(f"{where}.links': {link!r} is not a valve of {net.name}")
+        return list(value)
+    if kind == "valve_types":
+        found = list(net.valves.index[net.valves["valve_type"].isin(value)])
+        what = "valves of type " + "/".join(value)
+    else:
+        found = [lid for lid, card in net.cards.items() if card.id == value]
+        what = f"links tagged {value!r}"
+    if not found:
+        raise InputError(f"{where}.{kind}': {net.name} has no {what}")
+    return sorted(found)
+
+
+def load_network(path: str, wave_speed: float):
+    """The network at ``path``, loaded once per process (callers must not mutate it)."""
+    import hydronet
+
+    key = (path, wave_speed)
+    if key not in _NETWORKS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _NETWORKS[key] = hydronet.load(path, wave_speed=wave_speed)
+    return _NETWORKS[key]
+
+
+def spec(study: Study, location: str, design: dict, scenario) -> dict:
+    """The plain-data description of one evaluation; ``spec["key"]`` is its hash."""
+    out = dict(network=str(study.network), network_sha=study.network_sha,
+               wave_speed=study.wave_speed, card=study.card,
+               card_overrides=study.card_overrides, location=location,
+               design={k: float(v) for k, v in design.items()},
+               overrides=study.to_si(design), scenario=scenario.as_dict())
+    text = json.dumps({k: v for k, v in out.items() if k not in ("network", "design")},
+                      sort_keys=True, default=repr)
+    out["key"] = hashlib.sha256(text.encode()).hexdigest()[:24]
+    return out
+
+
+def network_for(spec: dict):
+    """A copy of the cached network with the design's card on the location and the
+    scenario's reservoir heads (its wntr model is copied only when heads change)."""
+    from hydronet.network.catalogue import catalogue
+
+    base = load_network(spec["network"], spec["wave_speed"])
+    link = spec["location"]
+    where = f"study card {spec['card']!r} on {link!r}"
+    current = base.cards.get(link)
+    card = current if current is not None and current.id == spec["card"] else \
+        catalogue()[spec["card"]]
+    card = card.with_overrides({**spec["card_overrides"], **spec["overrides"]}, where)
+    cards = dict(base.cards)
+    cards[link] = card
+    net = dataclasses.replace(base, cards=cards)
+    sc = spec["scenario"]
+    if sc["reservoir_heads"] or sc["head_offset_m"]:
+        net.wn = copy.deepcopy(base.wn)
+        net.nodes = base.nodes.copy()
+        for rid in net.nodes.index[net.nodes["type"] == "reservoir"]:
+            head = sc["reservoir_heads"].get(rid, net.wn.get_node(rid).base_head)
+            head += sc["head_offset_m"]
+            net.wn.get_node(rid).head_timeseries.base_value = head
+            net.nodes.loc[rid, ["elevation", "head"]] = head
+        missing = set(sc["reservoir_heads"]) - set(net.nodes.index[net.nodes["type"] ==
+                                                                   "reservoir"])
+        if missing:
+            raise InputError(f"scenario {sc['name']!r}: {sorted(missing)[0]!r} is not a "
+                             f"reservoir of {net.name}")
+    return net
+
+
+def simulate(spec: dict) -> dict:
+    """Run one evaluation (see the module docstring); raises HydronetError on failure."""
+    import hydronet
+    from hydronet.transient.metrics import step_response
+
+    net = network_for(spec)
+    sc, link = spec["scenario"], spec["location"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        state = hydronet.steady(net)
+        if sc["kind"] == "steady":
+            pressure = _gauge(state.head, net)
+            return dict(stable_flow_t_per_h=m3_per_s_to_t_per_h(float(state.flow[link])),
+                        max_pressure_head_m=float(pressure.max()),
+                        min_pressure_head_m=float(pressure.min()))
+        sim = hydronet.Transient(net, dt=sc["dt_s"], duration=sc["duration_s"],
+                                 steady_state=state)
+        _add_events(sim, net, sc, state)
+        row = net.valves.loc[link]
+        sim.record(nodes=[row["start"], row["end"]], links=[link])
+        res = sim.run()
+    flow = res.flow[link] * m3_per_s_to_t_per_h(1.0)
+    step = step_response(flow, sc["t_step_s"], band=sc["band"], tail=sc["tail_s"])
+    t = flow.index.to_numpy()
+    y = flow.to_numpy()
+    tail = y[t >= t[-1] - sc["tail_s"]]
+    settled = bool(np.all(np.abs(tail - step.stable) <= sc["band"] * abs(step.stable)))
+    response = step.response_time if settled else float(t[-1] - sc["t_step_s"])
+    every = max(1, len(t) // SERIES_POINTS)
+    env = res.envelope
+    junctions = env.index.intersection(net.nodes.index[net.nodes["type"] == "junction"])
+    return dict(stable_flow_t_per_h=step.stable, peak_flow_t_per_h=step.peak,
+                response_time_s=response, settled=settled,
+                max_pressure_head_m=float(env.loc[junctions, "pressure_max"].max()),
+                min_pressure_head_m=float(env.loc[junctions, "pressure_min"].min()),
+                series_t_s=[float(v) for v in t[::every]],
+                series_flow_t_per_h=[float(v) for v in y[::every]])
+
+
+def _gauge(head, net):
+    junctions = net.nodes.index[net.nodes["type"] == "junction"]
+    return head[junctions] - net.nodes.loc[junctions, "elevation"]
+
+
+def _add_events(sim, net, sc: dict, state) -> None:
+    for e in sc["events"]:
+        kind = e["kind"]
+        if kind == "reservoir_step":
+            h0 = float(state.head[e["node"]]) if e["node"] in state.head.index else math.nan
+            if "to_MPa" in e:
+                h1 = mpa_to_head(e["to_MPa"])
+            elif "to_head_m" in e:
+                h1 = float(e["to_head_m"])
+            else:
+                h1 = h0 + float(e["delta_m"])
+            sim.head_schedule(e["node"], [e["at_s"], e["at_s"]], [h0, h1])
+        elif kind == "demand_step":
+            nodes = e.get("nodes", "all")
+            if nodes == "all":
+                table = net.nodes
+                nodes = list(table.index[(table["type"] == "junction") &
+                                         (table["base_demand"] > 0)])
+            for node in nodes:
+                q0 = float(state.demand[node])
+                sim.demand_schedule(node, [e["at_s"], e["at_s"]], [q0, q0 * e["factor"]])
+        elif kind == "close_valve":
+            sim.close_valve(e["link"], e["start_s"], e["duration_s"], e.get("final", 0.0))
+        else:
+            sim.open_valve(e["link"], e["start_s"], e["duration_s"], e.get("final", 1.0))
+
+
+def aggregate(study: Study, records: list[dict]) -> dict:
+    """Objectives, constraint values (<= 0 when met) and flags of one design from its
+    scenario records (one per scenario, in the study's order, each with ``result``)."""
+    results = [r["result"] for r in records]
+    steps = [r for r in results if "peak_flow_t_per_h" in r]
+    out: dict = {}
+    if steps:
+        out["response_time_s"] = max(r["response_time_s"] for r in steps)
+        out["peak_flow_t_per_h"] = max(r["peak_flow_t_per_h"] for r in steps)
+        out["overshoot_percent"] = max(
+            100.0 * (r["peak_flow_t_per_h"] - r["stable_flow_t_per_h"]) /
+            max(abs(r["stable_flow_t_per_h"]), 1e-12) for r in steps)
+    out["flow_error_t_per_h"] = max(abs(r["stable_flow_t_per_h"] - study.setpoint_t_per_h)
+                                    for r in results)
+    if study.pipe_rating_mpa is not None:
+        out["surge_margin_m"] = max(r["max_pressure_head_m"] for r in results) - \
+            mpa_to_head(study.pipe_rating_mpa)
+    if study.vapour_pressure_head_m is not None:
+        out["vapour_margin_m"] = study.vapour_pressure_head_m - \
+            min(r["min_pressure_head_m"] for r in results)
+    out["settled"] = all(r.get("settled", True) for r in results)
+    return out

@@ -1,0 +1,455 @@
+"""A valve-design study read from TOML and validated; every error names the file and key.
+
+::
+
+    name = "regulating-line"
+    seed = 1
+    network = "../networks/regulating_line.inp"   # relative to this file, or a bundled name
+    card = "pilot-fcv-dn50"                       # the catalogue card being designed
+    setpoint_t_per_h = 30.0                       # the flow the valve should hold
+
+    [locations]                 # exactly one of:
+    links = ["V_PILOT"]         #   these links
+    # valve_types = ["PRV", "FCV"]   every EPANET valve of these types
+    # tagged = "pilot-fcv-dn50"      every link the network tags with this card
+
+    [variables.K1_N_per_mm]     # name = the column in the outputs, in the unit below
+    key = "main_spring_stiffness_N_per_m"   # the card key it sets (SI)
+    low = 11.2
+    high = 13.2
+    unit = "N/mm"
+
+    [[scenarios]]
+    name = "step"
+    kind = "transient"                       # or "steady" (stable flow only)
+    reservoir_pressure_MPa = { R_IN = 0.7 }  # initial reservoir heads: p / (rho g) above z = 0
+    duration_s = 2.0
+    dt_s = 0.001
+    events = [{ kind = "reservoir_step", node = "R_IN", at_s = 0.2, to_MPa = 1.6 }]
+
+    [objectives]
+    names = ["response_time_s", "peak_flow_t_per_h", "flow_error_t_per_h"]
+
+    [constraints]
+    pipe_rating_MPa = 2.5            # the largest pressure anywhere must stay below this
+    vapour_pressure_head_m = -10.1   # the smallest gauge pressure head must stay above this
+
+    [doe]
+    samples = 50
+    [surrogate]
+    name = "gp"                      # see hydronet.optimise.plugins
+    [optimiser]
+    name = "nsga2"
+    population = 40
+    generations = 60
+    [verification]
+    front_points = 8     # front members re-simulated per round (schemes A, B, C, knee first)
+    tolerance = 0.05     # stop when the surrogate's error on the front is below this
+    max_rounds = 3       # infill rounds (the budget)
+    choose = "knee"      # the scheme written to per_node.csv: A, B, C or knee
+    [execution]
+    retries = 1
+
+Reservoir and other scenario keys: ``reservoir_head_m = {id = m}``, ``head_offset_m``
+(added to every reservoir: a network pressure level), ``t_step_s`` (the step the response
+is measured from; default the first event), ``band`` (settling band, 0.05) and ``tail_s``
+(the window of the stable value, 0.5 s). Events: ``reservoir_step`` (``node``, ``at_s`` and
+one of ``to_MPa``, ``to_head_m``, ``delta_m``), ``demand_step`` (``nodes`` = list or
+``"all"``, ``at_s``, ``factor``), ``close_valve``/``open_valve`` (``link``, ``start_s``,
+``duration_s``, ``final``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.resources
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hydronet.errors import InputError
+from hydronet.units import mpa_to_head
+
+UNITS = {"N/mm": 1e3, "N/m": 1.0, "mm": 1e-3, "m": 1.0, "kg": 1.0, "g": 1e-3, "MPa": 1e6,
+         "kPa": 1e3, "Pa": 1.0, "s": 1.0, "ms": 1e-3, "N*s/m": 1.0, "-": 1.0}
+OBJECTIVES = {  # name -> what it is (all minimised)
+    "response_time_s": "worst response time over the transient scenarios",
+    "peak_flow_t_per_h": "largest peak flow over the transient scenarios",
+    "overshoot_percent": "largest (peak - stable) / stable over the transient scenarios",
+    "flow_error_t_per_h": "worst |stable flow - setpoint| over all scenarios",
+}
+SCHEME_OBJECTIVE = {"A": "response_time_s", "B": "peak_flow_t_per_h",
+                    "C": "flow_error_t_per_h"}
+EVENT_KINDS = ("reservoir_step", "demand_step", "close_valve", "open_valve")
+TOP_KEYS = {"name", "seed", "network", "wave_speed_m_per_s", "card", "card_overrides",
+            "setpoint_t_per_h", "locations", "variables", "scenarios", "objectives",
+            "constraints", "doe", "surrogate", "optimiser", "verification", "execution"}
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A design variable: ``name`` in ``unit`` between ``low`` and ``high``; sets card key
+    ``key`` to value·``factor`` (SI)."""
+
+    name: str
+    key: str
+    low: float
+    high: float
+    unit: str
+    factor: float
+
+
+@dataclass
+class Scenario:
+    """One operating case simulated for every design (see the module docstring)."""
+
+    name: str
+    kind: str
+    reservoir_heads: dict[str, float]  # reservoir id -> head [m]
+    head_offset_m: float = 0.0
+    duration_s: float = 0.0
+    dt_s: float | None = None
+    events: list[dict] = field(default_factory=list)
+    t_step_s: float = 0.0
+    band: float = 0.05
+    tail_s: float = 0.5
+
+    def as_dict(self) -> dict:
+        """Plain data (hashed into each evaluation's key, sent to workers)."""
+        return dict(name=self.name, kind=self.kind, reservoir_heads=self.reservoir_heads,
+                    head_offset_m=self.head_offset_m, duration_s=self.duration_s,
+                    dt_s=self.dt_s, events=self.events, t_step_s=self.t_step_s,
+                    band=self.band, tail_s=self.tail_s)
+
+
+@dataclass
+class Study:
+    """A validated study. ``locations`` is resolved against the network by
+    :func:`hydronet.optimise.problem.resolve_locations`."""
+
+    path: Path
+    name: str
+    seed: int
+    network: Path
+    network_sha: str
+    wave_speed: float
+    card: str
+    card_overrides: dict
+    setpoint_t_per_h: float
+    locations: dict
+    variables: list[Variable]
+    scenarios: list[Scenario]
+    objectives: list[str]
+    pipe_rating_mpa: float | None
+    vapour_pressure_head_m: float | None
+    samples: int = 50
+    surrogate: dict = field(default_factory=lambda: {"name": "gp"})
+    optimiser: dict = field(default_factory=lambda: {"name": "nsga2"})
+    front_points: int = 8
+    tolerance: float = 0.05
+    max_rounds: int = 3
+    choose: str = "knee"
+    retries: int = 1
+
+    @property
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """Variable name -> (low, high) in the variable's unit."""
+        return {v.name: (v.low, v.high) for v in self.variables}
+
+    @property
+    def constraints(self) -> list[str]:
+        """Names of the constraint values (each must be <= 0)."""
+        out = []
+        if self.pipe_rating_mpa is not None:
+            out.append("surge_margin_m")
+        if self.vapour_pressure_head_m is not None:
+            out.append("vapour_margin_m")
+        return out
+
+    def to_si(self, design: dict) -> dict[str, float]:
+        """Card overrides (SI keys) of a design given in the variables' units."""
+        return {v.key: float(design[v.name]) * v.factor for v in self.variables}
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study TOML file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such study file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: invalid TOML: {exc}") from None
+    r = _Reader(path)
+    unknown = sorted(set(data) - TOP_KEYS)
+    if unknown:
+        r.fail(unknown[0], f"unknown key; expected one of {', '.join(sorted(TOP_KEYS))}")
+    network = _network_path(r, r.string(data, "network"))
+    card_id = r.string(data, "card")
+    card = _card(r, card_id)
+    overrides = data.get("card_overrides", {})
+    if not isinstance(overrides, dict):
+        r.fail("card_overrides", "must be a table of card keys")
+    try:
+        card.with_overrides(overrides, f"{path} [card_overrides]")
+    except InputError as exc:
+        raise InputError(str(exc)) from None
+    verification = r.table(data, "verification")
+    study = Study(
+        path=path, name=str(data.get("name", path.stem)),
+        seed=r.integer(data, "seed", 0, 0), network=network,
+        network_sha=hashlib.sha256(network.read_bytes()).hexdigest()[:16],
+        wave_speed=r.number(data, "wave_speed_m_per_s", 1200.0, 1.0, 1e4),
+        card=card_id, card_overrides=overrides,
+        setpoint_t_per_h=r.number(data, "setpoint_t_per_h", None, 0.0, 1e7),
+        locations=_locations(r, data),
+        variables=_variables(r, data, card),
+        scenarios=_scenarios(r, data),
+        objectives=_objectives(r, data),
+        pipe_rating_mpa=r.number(r.table(data, "constraints"), "pipe_rating_MPa", math.nan,
+                                 0.0, 1e3, "constraints."),
+        vapour_pressure_head_m=r.number(r.table(data, "constraints"),
+                                        "vapour_pressure_head_m", math.nan, -10.4, 1e3,
+                                        "constraints."),
+        samples=r.integer(r.table(data, "doe"), "samples", 50, 2, "doe."),
+        surrogate=_plugin(r, data, "surrogate", "gp"),
+        optimiser=_plugin(r, data, "optimiser", "nsga2"),
+        front_points=r.integer(verification, "front_points", 8, 1, "verification."),
+        tolerance=r.number(verification, "tolerance", 0.05, 0.0, 10.0, "verification."),
+        max_rounds=r.integer(verification, "max_rounds", 3, 1, "verification."),
+        choose=str(verification.get("choose", "knee")),
+        retries=r.integer(r.table(data, "execution"), "retries", 1, 0, "execution."),
+    )
+    for name in ("pipe_rating_mpa", "vapour_pressure_head_m"):
+        if math.isnan(getattr(study, name)):
+            setattr(study, name, None)
+    if study.choose not in ("A", "B", "C", "knee"):
+        r.fail("verification.choose", f"= {study.choose!r}; expected A, B, C or knee")
+    if study.choose != "knee" and SCHEME_OBJECTIVE[study.choose] not in study.objectives:
+        r.fail("verification.choose", f"= {study.choose!r} needs objective "
+                                      f"{SCHEME_OBJECTIVE[study.choose]!r}")
+    transient = [s for s in study.scenarios if s.kind == "transient"]
+    dynamic = {"response_time_s", "peak_flow_t_per_h", "overshoot_percent"}
+    if dynamic & set(study.objectives) and not transient:
+        r.fail("scenarios", "objectives " + ", ".join(sorted(dynamic & set(study.objectives)))
+               + " need at least one transient scenario")
+    return study
+
+
+class _Reader:
+    """Typed look-ups that raise InputError naming the file and key."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, message: str):
+        raise InputError(f"{self.path}: key {key!r}: {message}")
+
+    def table(self, data: dict, key: str) -> dict:
+        value = data.get(key, {})
+        if not isinstance(value, dict):
+            self.fail(key, "must be a table")
+        return value
+
+    def string(self, data: dict, key: str, prefix: str = "") -> str:
+        if key not in data:
+            self.fail(prefix + key, "is missing")
+        if not isinstance(data[key], str) or not data[key]:
+            self.fail(prefix + key, f"must be a non-empty string, got {data[key]!r}")
+        return data[key]
+
+    def number(self, data: dict, key: str, default, low: float, high: float,
+               prefix: str = "") -> float:
+        if key not in data:
+            if default is None:
+                self.fail(prefix + key, "is missing")
+            return default
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                math.isfinite(value) and low <= value <= high):
+            self.fail(prefix + key, f"must be a number in [{low}, {high}], got {value!r}")
+        return float(value)
+
+    def integer(self, data: dict, key: str, default: int, low: int, prefix: str = "") -> int:
+        value = data.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            self.fail(prefix + key, f"must be an integer >= {low}, got {value!r}")
+        return value
+
+
+def _network_path(r: _Reader, name: str) -> Path:
+    candidate = (r.path.parent / name).resolve()
+    if candidate.is_file():
+        return candidate
+    bundled = Path(str(importlib.resources.files("hydronet.networks") / Path(name).name))
+    if bundled.is_file():
+        return bundled
+    r.fail("network", f"{name!r}: no such file (relative to the study file) and no bundled "
+                      f"network of that name")
+
+
+def _card(r: _Reader, card_id: str):
+    from hydronet.network.catalogue import catalogue
+
+    cards = catalogue()
+    if card_id not in cards:
+        r.fail("card", f"{card_id!r} is not in the catalogue ({', '.join(sorted(cards))})")
+    return cards[card_id]
+
+
+def _locations(r: _Reader, data: dict) -> dict:
+    table = r.table(data, "locations")
+    given = [k for k in ("links", "valve_types", "tagged") if k in table]
+    extra = sorted(set(table) - {"links", "valve_types", "tagged"})
+    if extra:
+        r.fail(f"locations.{extra[0]}", "unknown key; expected links, valve_types or tagged")
+    if len(given) != 1:
+        r.fail("locations", "give exactly one of links, valve_types, tagged")
+    kind = given[0]
+    value = table[kind]
+    if kind == "tagged":
+        r.string(table, "tagged", "locations.")
+    elif not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
+        r.fail(f"locations.{kind}", f"must be a non-empty list of strings, got {value!r}")
+    if kind == "valve_types":
+        value = [v.upper() for v in value]
+        bad = [v for v in value if v not in ("PRV", "PSV", "PBV", "FCV", "TCV", "GPV")]
+        if bad:
+            r.fail("locations.valve_types", f"{bad[0]!r} is not an EPANET valve type")
+    return {kind: value}
+
+
+def _variables(r: _Reader, data: dict, card) -> list[Variable]:
+    from hydronet.elements.valve_family import SCHEMA
+
+    table = r.table(data, "variables")
+    if not table:
+        r.fail("variables", "at least one design variable is needed")
+    schema = SCHEMA[card.model]
+    out = []
+    for name, spec in table.items():
+        where = f"variables.{name}"
+        if not isinstance(spec, dict):
+            r.fail(where, "must be a table with key, low, high, unit")
+        extra = sorted(set(spec) - {"key", "low", "high", "unit"})
+        if extra:
+            r.fail(f"{where}.{extra[0]}", "unknown key; expected key, low, high, unit")
+        key = r.string(spec, "key", where + ".")
+        if key not in schema or schema[key][0] is not float:
+            r.fail(f"{where}.key", f"{key!r} is not a numeric parameter of card {card.id!r} "
+                                   f"(model {card.model!r})")
+        unit = spec.get("unit", "-")
+        if unit not in UNITS:
+            r.fail(f"{where}.unit", f"{unit!r}; expected one of {', '.join(UNITS)}")
+        low = r.number(spec, "low", None, -1e12, 1e12, where + ".")
+        high = r.number(spec, "high", None, -1e12, 1e12, where + ".")
+        if not low < high:
+            r.fail(where, f"needs low < high, got {low} and {high}")
+        _, lo_si, hi_si, _ = schema[key]
+        if low * UNITS[unit] < lo_si or high * UNITS[unit] > hi_si:
+            r.fail(where, f"bounds {low}-{high} {unit} leave the card's range "
+                          f"[{lo_si}, {hi_si}] (SI) of {key!r}")
+        out.append(Variable(name, key, low, high, unit, UNITS[unit]))
+    return out
+
+
+def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
+    items = data.get("scenarios")
+    if not isinstance(items, list) or not items:
+        r.fail("scenarios", "needs at least one [[scenarios]] table")
+    out, names = [], set()
+    allowed = {"name", "kind", "reservoir_pressure_MPa", "reservoir_head_m", "head_offset_m",
+               "duration_s", "dt_s", "events", "t_step_s", "band", "tail_s"}
+    for i, s in enumerate(items):
+        where = f"scenarios[{i}]."
+        if not isinstance(s, dict):
+            r.fail(f"scenarios[{i}]", "must be a table")
+        extra = sorted(set(s) - allowed)
+        if extra:
+            r.fail(where + extra[0], f"unknown key; expected {', '.join(sorted(allowed))}")
+        name = r.string(s, "name", where)
+        if name in names:
+            r.fail(where + "name", f"{name!r} is used twice")
+        names.add(name)
+        kind = s.get("kind", "transient")
+        if kind not in ("steady", "transient"):
+            r.fail(where + "kind", f"= {kind!r}; expected 'steady' or 'transient'")
+        heads = {}
+        for key, convert in (("reservoir_pressure_MPa", mpa_to_head),
+                             ("reservoir_head_m", float)):
+            tab = r.table(s, key) if key in s else {}
+            for node, value in tab.items():
+                r.number(tab, node, None, -1e4, 1e5, f"{where}{key}.")
+                heads[node] = float(convert(value))
+        scenario = Scenario(name=name, kind=kind, reservoir_heads=heads,
+                            head_offset_m=r.number(s, "head_offset_m", 0.0, -1e4, 1e4, where))
+        if kind == "transient":
+            scenario.duration_s = r.number(s, "duration_s", None, 1e-6, 1e6, where)
+            scenario.dt_s = r.number(s, "dt_s", math.nan, 1e-7, 1e3, where)
+            scenario.dt_s = None if math.isnan(scenario.dt_s) else scenario.dt_s
+            scenario.events = _events(r, s.get("events", []), where, scenario.duration_s)
+            first = min((e.get("at_s", e.get("start_s")) for e in scenario.events),
+                        default=0.0)
+            scenario.t_step_s = r.number(s, "t_step_s", first, 0.0, scenario.duration_s, where)
+            scenario.band = r.number(s, "band", 0.05, 1e-6, 1.0, where)
+            scenario.tail_s = r.number(s, "tail_s", 0.5, 1e-6, scenario.duration_s, where)
+            if scenario.t_step_s + scenario.tail_s > scenario.duration_s:
+                r.fail(where + "duration_s", f"the run ({scenario.duration_s} s) must outlast "
+                                             f"the step plus the tail window")
+        out.append(scenario)
+    return out
+
+
+def _events(r: _Reader, events, where: str, duration: float) -> list[dict]:
+    if not isinstance(events, list):
+        r.fail(where + "events", "must be a list of inline tables")
+    out = []
+    for j, e in enumerate(events):
+        w = f"{where}events[{j}]."
+        if not isinstance(e, dict) or e.get("kind") not in EVENT_KINDS:
+            r.fail(w + "kind", f"expected one of {', '.join(EVENT_KINDS)}, got "
+                               f"{e.get('kind') if isinstance(e, dict) else e!r}")
+        kind = e["kind"]
+        if kind == "reservoir_step":
+            r.string(e, "node", w)
+            r.number(e, "at_s", None, 0.0, duration, w)
+            targets = [k for k in ("to_MPa", "to_head_m", "delta_m") if k in e]
+            if len(targets) != 1:
+                r.fail(w + "to_MPa", "give exactly one of to_MPa, to_head_m, delta_m")
+            r.number(e, targets[0], None, -1e5, 1e5, w)
+        elif kind == "demand_step":
+            nodes = e.get("nodes", "all")
+            if nodes != "all" and not (isinstance(nodes, list) and nodes):
+                r.fail(w + "nodes", "must be 'all' or a list of junction ids")
+            r.number(e, "at_s", None, 0.0, duration, w)
+            r.number(e, "factor", None, 0.0, 1e3, w)
+        else:
+            r.string(e, "link", w)
+            r.number(e, "start_s", None, 0.0, duration, w)
+            r.number(e, "duration_s", None, 0.0, duration, w)
+            r.number(e, "final", 0.0 if kind == "close_valve" else 1.0, 0.0, 1.0, w)
+        out.append(dict(e))
+    return out
+
+
+def _objectives(r: _Reader, data: dict) -> list[str]:
+    table = r.table(data, "objectives")
+    names = table.get("names", ["response_time_s", "peak_flow_t_per_h", "flow_error_t_per_h"])
+    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+        r.fail("objectives.names", "must be a non-empty list of objective names")
+    for n in names:
+        if n not in OBJECTIVES:
+            r.fail("objectives.names", f"{n!r}; expected some of {', '.join(OBJECTIVES)}")
+    if len(set(names)) != len(names):
+        r.fail("objectives.names", "lists an objective twice")
+    return list(names)
+
+
+def _plugin(r: _Reader, data: dict, key: str, default: str) -> dict:
+    table = dict(r.table(data, key))
+    name = table.get("name", default)
+    if not isinstance(name, str):
+        r.fail(f"{key}.name", f"must be a string, got {name!r}")
+    table["name"] = name
+    return table
