@@ -1,4 +1,4 @@
-"""The ``hydronet`` command: info, surge, demo.
+"""The ``hydronet`` command: info, surge, demo, optimise.
 
 Errors print one line and exit with status 1 (``--traceback`` shows the Python traceback).
 """
@@ -77,7 +77,32 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="hydronet-demo", help="output folder")
     demo.add_argument("--no-progress", action="store_true")
     demo.set_defaults(func=_demo)
+
+    opt = sub.add_parser("optimise", help="optimise a valve design per network location "
+                         "(a study TOML: DOE, dask simulations, surrogate, verified front)")
+    opt.add_argument("study", help="study TOML file (see hydronet.optimise.study)")
+    opt.add_argument("--out", required=True, help="output folder (reruns resume from it)")
+    opt.add_argument("--scheduler", default=None, help="address of a dask scheduler "
+                     "(default: a local cluster)")
+    opt.add_argument("--workers", type=int, default=None,
+                     help="local worker processes (default: the machine's cores)")
+    opt.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    opt.set_defaults(func=_optimise)
     return p
+
+
+def _optimise(args) -> int:
+    from hydronet.optimise.driver import run_study
+
+    res = run_study(args.study, args.out, workers=args.workers, scheduler=args.scheduler,
+                    progress=not args.no_progress)
+    for _, row in res.per_node.iterrows():
+        print(f"{row['location']}: {row['status']}")
+    if len(res.failures):
+        print(f"{len(res.failures)} failed evaluations, listed in {args.out}/failures.csv")
+    print(f"wrote {args.out}/pareto.csv, per_node.csv, surrogate_metrics.csv and figures "
+          f"({res.computed} evaluations simulated, {res.reused} reused)")
+    return 0
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
