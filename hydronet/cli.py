@@ -78,6 +78,19 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--no-progress", action="store_true")
     demo.set_defaults(func=_demo)
 
+    spec = sub.add_parser("spectrum", help="driving-point impedance at a node: Bode plot "
+                          "with its resonances, and the spectrum as CSV")
+    spec.add_argument("network", help="EPANET .inp file")
+    spec.add_argument("--at", required=True, metavar="NODE", help="node id")
+    spec.add_argument("--fmax", required=True, type=float, help="highest frequency [Hz]")
+    spec.add_argument("--points", type=int, default=1000, help="frequencies in the sweep")
+    spec.add_argument("--friction", default="steady",
+                      choices=["steady", "none", "laminar", "unsteady"])
+    spec.add_argument("--demand-model", default="fixed", choices=["fixed", "orifice"])
+    spec.add_argument("--wave-speed", type=float, default=1200.0, help="m/s (default 1200)")
+    spec.add_argument("--out", required=True, help="output folder")
+    spec.set_defaults(func=_spectrum)
+
     opt = sub.add_parser("optimise", help="optimise a valve design per network location "
                          "(a study TOML: DOE, dask simulations, surrogate, verified front)")
     opt.add_argument("study", help="study TOML file (see hydronet.optimise.study)")
@@ -162,6 +175,34 @@ def _demo(args) -> int:
     sim = hydronet.Transient(net, dt=0.002, duration=30.0)
     sim.trip_pump(DEMO_PUMP, at=1.0)
     return _run_and_write(net, sim, Path(args.out), not args.no_progress, False)
+
+
+def _spectrum(args) -> int:
+    import numpy as np
+
+    import hydronet
+    from hydronet.frequency.admittance import NetworkAdmittance
+    from hydronet.report.spectrum import plot_bode, spectrum_table
+
+    net = hydronet.load(args.network, wave_speed=args.wave_speed)
+    net.require_node(args.at)
+    if not args.fmax > 0.0:
+        raise hydronet.InputError(f"--fmax must be a positive number of Hz, got {args.fmax}")
+    if args.points < 3:
+        raise hydronet.InputError(f"--points must be at least 3, got {args.points}")
+    y = NetworkAdmittance(net, friction=args.friction, demand_model=args.demand_model)
+    z = hydronet.impedance(y, args.at, np.linspace(args.fmax / args.points, args.fmax,
+                                                   args.points))
+    found = hydronet.resonances(y, args.at, args.fmax, points=args.points, sweep=z)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    spectrum_table(z).to_csv(out / "spectrum.csv")
+    np.savetxt(out / "resonances.csv", found, header="frequency_hz", comments="", fmt="%.9g")
+    plot_bode(z, out / "bode.png", found, title=f"{net.name}: impedance at node {args.at}")
+    shown = ", ".join(f"{f:.4g}" for f in found[:12]) + (" …" if len(found) > 12 else "")
+    print(f"{len(found)} resonances at node {args.at} up to {args.fmax:g} Hz: {shown or '-'}")
+    print(f"wrote {out}/ (spectrum.csv, resonances.csv, bode.png)")
+    return 0
 
 
 def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
