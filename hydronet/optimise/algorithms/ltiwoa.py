@@ -25,7 +25,9 @@ Decisions where the paper is inconsistent (all whales then clipped to the bounds
    variables such as K1 = 11.2–13.2 N/mm, makes the step dominated by |X*| ≈ 12 instead of
    the distance to the leader, and with w < 1 the leader is not even a fixed point of the
    move. We let C and w scale the *distance to the leader* instead, so a shifted problem is
-   searched identically and the leader is a fixed point. With ``w = 1`` this is WOA.
+   searched identically and the leader is a fixed point. With ``w = 1`` this is WOA with
+   C applied to the distance. ``literal=True`` keeps the printed eq. 46/51 (with C and w
+   multiplying positions) so the benchmark can show the difference.
 2. The weight (eq. 50) is said to be "nonlinear decreasing", but
    ``w_min + (w_max - w_min) sin(t pi / T)`` rises then falls. We use the decreasing
    quarter wave ``w = w_min + (w_max - w_min) sin(pi/2 (1 - t/T))`` (w_max at t = 0, w_min
@@ -61,11 +63,12 @@ def sine_weight(frac: float, w_max: float = 0.9, w_min: float = 0.4) -> float:
 
 
 def whale_moves(X: np.ndarray, leaders: np.ndarray, frac: float, w: float, b: float,
-                rng: np.random.Generator) -> np.ndarray:
+                rng: np.random.Generator, literal: bool = False) -> np.ndarray:
     """New positions of the whales ``X`` (n, d) given one leader row per whale.
 
     ``frac`` = t/T in [0, 1] sets a = 2 (1 - frac); ``w`` weights the leader-guided moves.
-    Not clipped.
+    ``literal=True`` uses the paper's printed, origin-dependent eq. 46 and 51 (for the
+    comparison only; see the module docstring). Not clipped.
     """
     n, d = X.shape
     a = 2.0 * (1.0 - frac)
@@ -75,6 +78,12 @@ def whale_moves(X: np.ndarray, leaders: np.ndarray, frac: float, w: float, b: fl
     ell = rng.uniform(-1.0, 1.0, n)[:, None]
     partners = X[rng.integers(0, n, (n, d)), np.arange(d)]  # a random whale per variable
 
+    if literal:  # eq. 51, 46, 44 as printed
+        encircle = w * leaders - A * np.abs(C * w * leaders - X)
+        search = partners - A * np.abs(C * partners - X)
+        spiral = leaders + np.abs(leaders - X) * np.exp(b * ell) * np.cos(2 * np.pi * ell)
+        return np.where((p < 0.5)[:, None],
+                        np.where(np.abs(A) < 1.0, encircle, search), spiral)
     encircle = leaders - w * A * C * np.abs(leaders - X)
     search = partners - A * C * np.abs(partners - X)
     spiral = leaders + w * np.abs(leaders - X) * np.exp(b * ell) * np.cos(2 * np.pi * ell)
@@ -98,13 +107,14 @@ class _WhaleBase(Algorithm):
 
     def __init__(self, pop_size: int = 30, chaos: bool = True, adaptive_weight: bool = True,
                  w_max: float = 0.9, w_min: float = 0.4, b: float = 1.0,
-                 sampling: Sampling | None = None, **kwargs) -> None:
+                 sampling: Sampling | None = None, literal: bool = False, **kwargs) -> None:
         super().__init__(**kwargs)
         if int(pop_size) < 2:
             raise InputError(f"{type(self).__name__}: pop_size must be >= 2, got {pop_size}")
         self.pop_size = int(pop_size)
         self.chaos, self.adaptive_weight = bool(chaos), bool(adaptive_weight)
         self.w_max, self.w_min, self.b = float(w_max), float(w_min), float(b)
+        self.literal = bool(literal)
         if sampling is None:
             sampling = ChaoticSampling("logistic-tent") if chaos else FloatRandomSampling()
         self.sampling = sampling
@@ -124,7 +134,7 @@ class _WhaleBase(Algorithm):
 
     def _moved(self, X: np.ndarray, leaders: np.ndarray) -> Population:
         Xn = whale_moves(X, leaders, progress(self), self._weight(), self.b,
-                         self.random_state)
+                         self.random_state, self.literal)
         return Population.new(X=capped(self, clip(Xn, self.xl, self.xu)))
 
 
@@ -137,6 +147,7 @@ class LTIWOA(_WhaleBase):
     chaos : Logistic–Tent initial population (False: uniform random).
     adaptive_weight : decreasing sine weight on the leader-guided moves (False: w = 1).
     w_max, w_min : the weight's range; b : spiral shape constant.
+    literal : the paper's origin-dependent moves as printed (comparison only).
     """
 
     def __init__(self, pop_size: int = 30, **kwargs) -> None:
