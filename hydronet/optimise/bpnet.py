@@ -194,14 +194,16 @@ class LTIWOABPNetwork(BPNetwork):
     ----------
     pop_size : L-TIWOA population (whales).
     n_evals : L-TIWOA budget, in network evaluations on the training set.
-    bound : the search box of every weight and bias, [-bound, bound].
+    bound : the search box of every weight and bias, [-bound, bound] (default 1, the
+        usual WOA-BP box; on the 4-16-3 valve-like case a box of +-2 left the best of 3000
+        whales worse than the all-zero network, +-0.5 and +-1 about 3x better).
     """
 
     name = "L-TIWOA-BP"
 
     def __init__(self, hidden: int = 16, activation: str = "tanh", l2: float = 1e-4,
                  max_iter: int = 1000, pop_size: int = 30, n_evals: int = 3000,
-                 bound: float = 2.0, seed: int | None = 0):
+                 bound: float = 1.0, seed: int | None = 0):
         super().__init__(hidden, activation, l2, max_iter, 1, seed)
         if pop_size < 2 or n_evals < pop_size or bound <= 0:
             raise InputError("L-TIWOA-BP needs pop_size >= 2, n_evals >= pop_size, bound > 0")

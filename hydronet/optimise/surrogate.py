@@ -80,6 +80,15 @@ class MinMaxScaler:
         return Z * self.half + self.centre
 
 
+def _one_blas_thread():
+    """Context limiting BLAS to one thread: these matrices are tiny (tens of rows), and a
+    multi-threaded BLAS on a loaded machine spends more time synchronising than computing
+    (measured 3-10x slower fits with 2 threads on 2 busy cores)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 class Surrogate:
     """Base class: shape checks and normalisation around ``_fit``/``_predict``.
 
@@ -95,7 +104,8 @@ class Surrogate:
         self.n_inputs, self.n_outputs = X.shape[1], Y.shape[1]
         self.x_scaler = MinMaxScaler().fit(X)
         self.y_scaler = MinMaxScaler().fit(Y)
-        self._fit(self.x_scaler.forward(X), self.y_scaler.forward(Y))
+        with _one_blas_thread():
+            self._fit(self.x_scaler.forward(X), self.y_scaler.forward(Y))
         return self
 
     def predict(self, X) -> np.ndarray:
@@ -103,7 +113,8 @@ class Surrogate:
         if not hasattr(self, "x_scaler"):
             raise InputError(f"{self.name}: predict called before fit")
         X = as_matrix(X, "X", columns=self.n_inputs)
-        Yn = np.asarray(self._predict(self.x_scaler.forward(X)), float)
+        with _one_blas_thread():
+            Yn = np.asarray(self._predict(self.x_scaler.forward(X)), float)
         return self.y_scaler.inverse(Yn.reshape(X.shape[0], self.n_outputs))
 
     def _fit(self, Xn: np.ndarray, Yn: np.ndarray) -> None:  # pragma: no cover
