@@ -27,7 +27,11 @@ Pilot assembly, closing travel y in [0, y_max] from fully open (eq. 24-30): the 
 holds the pilot open, the sensed pressure on the pilot diaphragm (area A4, eq. 25) closes
 it, the control-chamber pressure on the pilot seat (area A3) opens it:
 
-    m2·ÿ = (P4 - P2)·A4 - (P3 - P2)·A3 - K2·(y0 + y) - k_m2·y - B2·ẏ
+    m2·ÿ = (P4 - P_ref)·A4 - (P3 - P2)·A3 - K2·(y0 + y) - k_m2·y - B2·ẏ
+
+with P_ref = P2 for ``pilot_fcv`` (the diaphragm sees the orifice's drop Pm - P2) and
+P_ref = 0 for ``pilot_prv`` (its bonnet vents to atmosphere: it senses the outlet gauge
+pressure, and its spring preload sets the outlet pressure held, K2·y0/A4 roughly).
 
 Chambers, water compressibility (eq. 31), with volumes changed by the diaphragms:
 
@@ -144,7 +148,10 @@ def rhs(z, p1, p2, par, out):
         - par[K_M1] * x - par[B1] * v - par[K_JET] * par[CD1] * am * (p1 - pm) \
         - friction(v, par) - par[M1] * G
     force += _contact(x, v, par[X_MAX], CONTACT_STIFFNESS * par[M1])
-    pilot_force = (p4 - p2) * par[A4] - (p3 - p2) * par[A3] - par[K2] * (par[Y0] + y) \
+    # the pilot diaphragm's far side: the orifice outlet (FCV: it senses the orifice's
+    # drop) or the atmosphere through the bonnet vent (PRV: it senses the outlet pressure)
+    reference = p2 if par[MODEL] == FCV else 0.0
+    pilot_force = (p4 - reference) * par[A4] - (p3 - p2) * par[A3] - par[K2] * (par[Y0] + y) \
         - par[K_M2] * y - par[B2] * w + _contact(y, w, par[Y_MAX], CONTACT_STIFFNESS * par[M2])
     q_feed, q_pilot = side_flows(z, p1, p2, par)
     c_s = par[CD_SENSE] * math.pi * par[D_SENSE] ** 2 / 4.0
