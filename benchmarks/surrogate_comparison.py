@@ -1,0 +1,255 @@
+"""Surrogate comparison: BP vs L-TIWOA-BP vs Gaussian process vs MLP (issue 5, item 4).
+
+Does initialising the paper's 4-16-3 BP network with L-TIWOA (seed eq. 43-51) make it a
+better surrogate than the same network trained plainly? For each seed, a 50-point
+optimal Latin hypercube of the paper's Table 3 variables is evaluated with the analytic
+valve-like function (hydronet.optimise.analytic.valve_like: response time, peak flow,
+smoothed |stable-flow deviation|), clean and with added Gaussian "simulation noise"
+(2 % of each objective's spread over the design), and every model is scored by 5-fold
+cross-validation (MAE, MSE, RMSE, R² per objective, pooled out-of-fold predictions). A
+paired Wilcoxon signed-rank test over the seeds compares L-TIWOA-BP with BP per objective.
+
+"BP x5" (best training loss of 5 Xavier starts) is a control: is any benefit of L-TIWOA
+more than what plain restarts would give for a similar effort? "... 50 it" stop the
+L-BFGS training after 50 iterations: does the L-TIWOA start help when training is cut
+short (the paper's "convergence speed" argument)?
+
+    python benchmarks/surrogate_comparison.py                 # 10 seeds, writes docs/surrogates.md
+    python benchmarks/surrogate_comparison.py --seeds 3 --no-write
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.stats import wilcoxon
+
+from hydronet.optimise.analytic import VALVE_BOUNDS, VALVE_OBJECTIVES, valve_like
+from hydronet.optimise.bpnet import BPNetwork, LTIWOABPNetwork
+from hydronet.optimise.crossval import cross_validate
+from hydronet.optimise.doe import latin_hypercube
+from hydronet.optimise.surrogate import MLP, GaussianProcess, MeanPredictor
+
+MODELS = {
+    "mean": MeanPredictor,
+    "BP": BPNetwork,
+    "L-TIWOA-BP": LTIWOABPNetwork,
+    "BP x5": functools.partial(BPNetwork, restarts=5),
+    "BP 50 it": functools.partial(BPNetwork, max_iter=50),
+    "L-TIWOA-BP 50 it": functools.partial(LTIWOABPNetwork, max_iter=50),
+    "GP": GaussianProcess,
+    "MLP": MLP,
+}
+NOISE = 0.02      # simulation-noise standard deviation, as a fraction of each objective's spread
+N_SAMPLES, K = 50, 5
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def data(seed: int, noisy: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The seed's design and its objectives (optionally noisy, noise seeded too)."""
+    X = latin_hypercube(VALVE_BOUNDS, n=N_SAMPLES, seed=seed).to_numpy()
+    Y = valve_like(X)
+    if noisy:
+        rng = np.random.default_rng(10_000 + seed)
+        Y = Y + NOISE * (Y.max(axis=0) - Y.min(axis=0)) * rng.standard_normal(Y.shape)
+    return X, Y
+
+
+def run(seeds: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per-seed metrics of every model and case; mean fit wall time per model."""
+    rows, times = [], []
+    for case in ("clean", "noisy"):
+        for seed in range(seeds):
+            X, Y = data(seed, case == "noisy")
+            for name, factory in MODELS.items():
+                start = time.perf_counter()
+                table = cross_validate({name: factory}, X, Y, k=K, seed=seed,
+                                       objectives=VALVE_OBJECTIVES)
+                times.append((name, (time.perf_counter() - start) / K))
+                rows.append(table.assign(case=case, seed=seed))
+            print(f"  {case} seed {seed} done", file=sys.stderr, flush=True)
+    fit_s = pd.DataFrame(times, columns=["model", "fit_s"]).groupby("model", sort=False).mean()
+    return pd.concat(rows, ignore_index=True), fit_s
+
+
+def summary(per_seed: pd.DataFrame) -> pd.DataFrame:
+    """Mean and standard deviation over the seeds, per case, model and objective."""
+    grouped = per_seed.groupby(["case", "model", "objective"], sort=False)
+    mean = grouped[["MAE", "MSE", "RMSE", "R2"]].mean()
+    std = grouped[["RMSE", "R2"]].std(ddof=1).add_suffix(" sd")
+    return mean.join(std)
+
+
+def paired(per_seed: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
+    """Per case and objective: how often a's RMSE < b's, median ratio, Wilcoxon p."""
+    out = []
+    for (case, objective), group in per_seed.groupby(["case", "objective"], sort=False):
+        ra = group[group.model == a].set_index("seed")["RMSE"]
+        rb = group[group.model == b].set_index("seed")["RMSE"].loc[ra.index]
+        p = wilcoxon(ra, rb).pvalue if len(ra) >= 5 and np.any(ra != rb) else np.nan
+        out.append(dict(case=case, objective=objective, wins=int((ra < rb).sum()),
+                        seeds=len(ra), median_ratio=float(np.median(ra / rb)), p=float(p)))
+    return pd.DataFrame(out)
+
+
+def verdict(test: pd.DataFrame) -> str:
+    """One sentence per case and objective, and an overall answer, from the paired test."""
+    lines = []
+    for row in test.itertuples():
+        if row.p < 0.05:
+            better = "L-TIWOA-BP better" if row.median_ratio < 1 else "plain BP better"
+            tag = f"{better} (significant, p = {row.p:.3g})"
+        else:
+            tag = f"no significant difference (p = {row.p:.3g})"
+        lines.append(f"- {row.case}, {row.objective}: L-TIWOA-BP has the lower RMSE on "
+                     f"{row.wins}/{row.seeds} seeds, median RMSE ratio "
+                     f"{row.median_ratio:.3f}; {tag}.")
+    better = ((test.p < 0.05) & (test.median_ratio < 1)).sum()
+    worse = ((test.p < 0.05) & (test.median_ratio > 1)).sum()
+    if better == len(test):
+        answer = "Yes: L-TIWOA-BP beats plain BP on every objective in both cases."
+    elif better and not worse:
+        answer = (f"Partly: L-TIWOA-BP is significantly better on {better} of {len(test)} "
+                  "case/objective pairs and not significantly different on the rest.")
+    elif worse and not better:
+        answer = (f"No: plain BP is significantly better on {worse} of {len(test)} "
+                  "case/objective pairs and L-TIWOA-BP on none.")
+    elif better or worse:
+        answer = (f"Mixed: L-TIWOA-BP significantly better on {better}, worse on {worse} "
+                  f"of {len(test)} case/objective pairs.")
+    else:
+        answer = ("No: on this problem L-TIWOA initialisation makes no significant "
+                  "difference to the BP network's cross-validated accuracy.")
+    return answer + "\n\n" + "\n".join(lines)
+
+
+def markdown(table: pd.DataFrame, digits: int = 4) -> str:
+    """A DataFrame as a GitHub markdown table (index included), numbers to ``digits``."""
+    frame = table.reset_index()
+    head = "| " + " | ".join(map(str, frame.columns)) + " |"
+    rule = "|" + "---|" * len(frame.columns)
+
+    def cell(v):
+        return f"{v:.{digits}g}" if isinstance(v, float) else str(v)
+
+    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in frame.itertuples(False)]
+    return "\n".join([head, rule, *body])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--no-write", action="store_true", help="do not write docs/")
+    args = parser.parse_args()
+    start = time.perf_counter()
+    per_seed, fit_s = run(args.seeds)
+    wall = time.perf_counter() - start
+    table = summary(per_seed)
+    test = paired(per_seed, "L-TIWOA-BP", "BP")
+    control = paired(per_seed, "L-TIWOA-BP", "BP x5")
+    short = paired(per_seed, "L-TIWOA-BP 50 it", "BP 50 it")
+    pd.set_option("display.width", 160)
+    pd.set_option("display.max_rows", 200)
+    print(table.to_string(float_format=lambda v: f"{v:.4g}"))
+    print("\nL-TIWOA-BP vs BP (paired over seeds):")
+    print(test.to_string(index=False))
+    print("\nL-TIWOA-BP vs BP x5:")
+    print(control.to_string(index=False))
+    print("\nL-TIWOA-BP 50 it vs BP 50 it:")
+    print(short.to_string(index=False))
+    print("\nmean wall time per fit [s]:")
+    print(fit_s.to_string(float_format=lambda v: f"{v:.3f}"))
+    answer = verdict(test)
+    short_answer = verdict(short).replace("L-TIWOA-BP", "L-TIWOA-BP 50 it").replace(
+        "plain BP", "plain BP 50 it")
+    print("\n" + answer + "\n\nWith training cut at 50 iterations: " + short_answer)
+    print(f"\ntotal wall time {wall:.0f} s")
+    if not args.no_write:
+        write_docs(args.seeds, table, test, control, short, fit_s, answer, short_answer, wall)
+
+
+def write_docs(seeds, table, test, control, short, fit_s, answer, short_answer,
+               wall) -> None:
+    text = f"""# Surrogates: BP, L-TIWOA-BP, Gaussian process, MLP
+
+Written by `python benchmarks/surrogate_comparison.py` (seeds 0-{seeds - 1}; total wall
+time {wall:.0f} s on {platform.machine()}, Python {platform.python_version()}). Every
+figure below comes from that run; rerun it to reproduce them.
+
+## Does L-TIWOA initialisation beat plain BP training?
+
+{answer}
+
+With the L-BFGS training cut at 50 iterations (L-TIWOA-BP 50 it against BP 50 it):
+{short_answer}
+
+## Settings
+
+- Problem: `hydronet.optimise.analytic.valve_like`, an analytic stand-in for the valve
+  study (not the valve model): the paper's Table 3 variables K1 11.2-13.2 N/mm,
+  D1 90-110 mm, m 2.4-4.0 kg, K2 2-6 N/mm; objectives response time [s] (2 % settling
+  time of a second-order stem response), peak flow [t/h] (overshoot of 30 t/h) and
+  stable-flow deviation [t/h] (a smoothed |linear combination|, the mildly non-linear
+  one). Case "noisy" adds Gaussian noise of {NOISE:.0%} of each objective's spread over
+  the design (the scatter a real transient simulation's extracted figures carry).
+- Design: {N_SAMPLES}-point optimal Latin hypercube (`latin_hypercube`, scipy `random-cd`),
+  one per seed.
+- Scoring: {K}-fold cross-validation (folds seeded), metrics pooled over the
+  out-of-fold predictions in the objective's unit; mean (and sd) over the seeds. The
+  noisy case is scored against the noisy values, so its RMSE cannot fall below the
+  noise (2 % of the spread).
+- BP: 4-16-3 (131 parameters), tanh hidden layer, linear output, inputs and outputs
+  min-max normalised to [-1, 1], Xavier-uniform start, full-batch L-BFGS on
+  MSE + 1e-4 x sum of squared weights, at most 1000 iterations.
+- L-TIWOA-BP: the same network and training, started from the best of 3000 L-TIWOA
+  evaluations (population 30, 100 iterations, weights and biases in [-1, 1], training
+  MSE as fitness; `hydronet.optimise.algorithms.ltiwoa.LTIWOA`).
+- BP x5: plain BP keeping the lowest training loss of 5 Xavier starts (a control of
+  similar effort).
+- BP 50 it, L-TIWOA-BP 50 it: the same two models with the training stopped after 50
+  L-BFGS iterations.
+- GP: one scikit-learn GaussianProcessRegressor per objective, C x Matern 5/2 with one
+  length scale per input + white noise, 3 optimiser restarts.
+- MLP: scikit-learn MLPRegressor, one tanh hidden layer of 16, L-BFGS, alpha 1e-3.
+- mean: predicts the training mean (the baseline).
+
+## Metrics (mean over seeds; sd = standard deviation over seeds)
+
+{markdown(table)}
+
+## L-TIWOA-BP against BP, paired over seeds
+
+`wins` = seeds on which L-TIWOA-BP has the lower RMSE; `median_ratio` = median of
+RMSE(L-TIWOA-BP) / RMSE(BP); `p` = two-sided Wilcoxon signed-rank test.
+
+{markdown(test.set_index(["case", "objective"]), 3)}
+
+Against the restart control (BP x5):
+
+{markdown(control.set_index(["case", "objective"]), 3)}
+
+With training cut at 50 iterations (L-TIWOA-BP 50 it against BP 50 it):
+
+{markdown(short.set_index(["case", "objective"]), 3)}
+
+## Fit time
+
+Mean wall time of one fit (40 samples) [s]:
+
+{markdown(fit_s, 3)}
+"""
+    path = ROOT / "docs" / "surrogates.md"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
