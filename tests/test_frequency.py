@@ -216,8 +216,32 @@ P2  J1  J2  {l2}  {d2 * 1000}  0.05  0  Open
     assert np.allclose(found, roots, rtol=1e-3)
 
 
-def _supply_line(tmp_path, name, extra, units="LPS"):
-    return write_inp(tmp_path, name, extra, units=units)
+def test_laminar_friction_in_the_network(tmp_path):
+    """The dead end with the exact laminar model (the pipe carries no steady flow): the
+    first peak is where |Zc tanh(γL)| peaks, γ and Zc written out here from the Bessel
+    form with scipy's I0, I1 (rel 1e-6); the boundary layer's extra inertance puts it below
+    a/4L, by less than 1 %, and the peak is finite."""
+    from scipy.optimize import minimize_scalar
+    from scipy.special import iv
+
+    net = _dead_end(tmp_path)
+    a, length, d, nu = 1200.0, 850.0, 0.3, pipe_law.KINEMATIC_VISCOSITY
+    y = NetworkAdmittance(net, friction="laminar")
+    found = hydronet.resonances(y, "J1", 0.6)
+    assert len(found) == 1
+
+    def z_in(f):
+        s = 2j * math.pi * f
+        beta = d / 2 * np.sqrt(s / nu)
+        zs = s / (G * _area(d)) / (1 - 2 * iv(1, beta) / (beta * iv(0, beta)))
+        ys = s * G * _area(d) / a**2
+        return np.sqrt(zs / ys) * np.tanh(np.sqrt(zs * ys) * length)
+
+    best = minimize_scalar(lambda f: -abs(z_in(f)), bounds=(0.3, 0.4), method="bounded",
+                           options={"xatol": 1e-12})
+    assert found[0] == pytest.approx(best.x, rel=1e-6)
+    assert 0.99 * a / (4 * length) < found[0] < a / (4 * length)
+    assert np.isfinite(abs(hydronet.impedance(y, "J1", found).iloc[0]))
 
 
 def test_valve_and_emitter_stamps(tmp_path):

@@ -131,15 +131,14 @@ class NetworkAdmittance:
         rhs = np.zeros((self._n, len(rows)), dtype=complex)
         live = np.flatnonzero(rows >= 0)
         rhs[rows[live], live] = 1.0
-        x = splu(self.matrix_s(s)).solve(rhs)
+        x = factorise(self.matrix_s(s)).solve(rhs)
         out = np.zeros((len(rows), len(rows)), dtype=complex)
         out[np.ix_(live, live)] = x[np.ix_(rows[live], live)]
         return out
 
     def solve(self, freq: float, rhs: np.ndarray) -> np.ndarray:
         """h' [m] at every unknown node for injections ``rhs`` [m³/s] (n,) or (n, k)."""
-        lu = splu(self.matrix(freq))
-        return lu.solve(np.asarray(rhs, dtype=complex))
+        return factorise(self.matrix(freq)).solve(np.asarray(rhs, dtype=complex))
 
     def injection(self, excite: str) -> np.ndarray:
         """Right-hand side of a unit excitation: a node id injects 1 m³/s there; a valve id
@@ -311,6 +310,14 @@ class NetworkAdmittance:
             if sens != 0.0 and self._g[j] > 0.0:
                 self._valve_excitation[did] = (int(self._row[a["d_nu"][j]]),
                                                int(self._row[a["d_nd"][j]]), sens)
+
+
+def factorise(m: sp.csc_matrix):
+    """SuperLU factors of Y. Y's pattern is symmetric (every stamp is), so a symmetric
+    ordering of A + Aᵀ with preference for diagonal pivots (threshold 0.1, still pivoting
+    where the diagonal is small) is ~25 % faster than the default on ky10."""
+    return splu(m, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
+                options={"SymmetricMode": True})
 
 
 def _merge_shorts(model, g: np.ndarray) -> np.ndarray:

@@ -112,8 +112,12 @@ def resonances(net: Network | NetworkAdmittance, at: str, fmax: float,
     peaks = np.flatnonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])) + 1
     found = []
     for k in peaks:
-        best = minimize_scalar(inverse_square, bracket=(f[k - 1], f[k], f[k + 1]),
-                               method="brent", tol=1e-10)
+        try:
+            best = minimize_scalar(inverse_square, bracket=(f[k - 1], f[k], f[k + 1]),
+                                   method="brent", tol=1e-10)
+        except ValueError:  # a flat top (two equal samples) is no strict bracket
+            best = minimize_scalar(inverse_square, bounds=(f[k - 1], f[k + 1]),
+                                   method="bounded", options={"xatol": 1e-10 * f[k]})
         fk = float(best.x) if f[k - 1] <= best.x <= f[k + 1] else float(f[k])
         found.append(fk)
     return np.array(sorted(found))
