@@ -425,6 +425,51 @@ V1  J1  R2  50  TCV  45  0
     assert np.allclose(np.abs(hf[peaks]), np.abs(answer * xf[peaks]), rtol=0.05)
 
 
+def test_moc_spectrum_on_a_branched_network(tmp_path):
+    """A tee (reservoir – 600 m – J1, branches of 400 m and 900 m to J2, J3 with demands),
+    rough pipes, a 1 % demand pulse at J2, 80 s record (the ringing decays below 5e-4).
+    The driving-point spectrum at J2 peaks at resonances(J2) within one FFT bin (eight
+    peaks below 2.3 Hz); the transfer spectrum J2 -> J3 and the driving-point one at J2
+    follow frequency_response within 1 % of their maximum over 0-4 Hz (measured 0.2 %),
+    and within 5 % at every peak (the issue's tolerance)."""
+    body = """
+[JUNCTIONS]
+J1  0  0
+J2  0  6
+J3  0  5
+[RESERVOIRS]
+R1  100
+[PIPES]
+P1  R1  J1  600  150  1.0  0  Open
+P2  J1  J2  400  100  1.0  0  Open
+P3  J1  J3  900  100  1.0  0  Open
+"""
+    net = hydronet.load(write_inp(tmp_path, "tee", body), wave_speed=A_WAVE)
+    state = hydronet.steady(net)
+    y = NetworkAdmittance(net, state)
+    q0 = float(state.demand["J2"])
+    dq, T, dt = 0.01 * q0, 80.0, 0.005
+    sim = hydronet.Transient(net, dt=dt, duration=T, steady_state=state)
+    sim.demand_schedule("J2", [0.0, 1.0, 1.05, 1.1], [q0, q0, q0 + dq, q0])
+    res = sim.record(["J2", "J3"], []).run()
+    t = res.head.index.to_numpy()
+    qf, f = _fft(np.interp(t, [0, 1.0, 1.05, 1.1, T], [0, 0, dq, 0, 0]), dt)
+    band = (f > 0) & (f < 4.0)
+    predicted = -hydronet.frequency_response(y, "J2", ["J2", "J3"], f[band]).to_numpy() \
+        * qf[band, None]
+    for k, node in enumerate(("J2", "J3")):
+        h = res.head[node].to_numpy() - res.head[node].iloc[0]
+        assert np.abs(h[-400:]).max() < 5e-4 * np.abs(h).max()
+        hf = _fft(h, dt)[0][band]
+        assert np.abs(hf - predicted[:, k]).max() < 0.01 * np.abs(hf).max()
+        peaks = _peaks(np.abs(hf / qf[band]))
+        assert np.allclose(np.abs(hf[peaks]), np.abs(predicted[peaks, k]), rtol=0.05)
+        if node == "J2":
+            found = hydronet.resonances(y, "J2", 2.3)
+            assert len(found) == 8
+            assert np.all(np.abs(f[band][peaks[:8]] - found) <= 1.0 / T)
+
+
 # ------------------------------------------------------------------ real networks
 def test_net3_assembles_solves_reciprocal_and_passive(net3):
     """EPA Net3 (2 pumps, 3 tanks, 117 pipes): Y is complex symmetric, so transfer
