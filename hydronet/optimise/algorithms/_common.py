@@ -53,6 +53,8 @@ def front_leaders(pop: Population, n: int, rng: np.random.Generator) -> np.ndarr
     """Positions of ``n`` leaders drawn from the first front of ``pop`` by binary tournament
     on crowding distance (the less crowded wins), which spreads the search along the front.
 
+    Member i (i < n) never leads itself while the front has another member: a move towards
+    oneself is no move, and would spend an evaluation on a duplicate.
     ``pop`` must carry ``rank`` and ``crowding`` (as set by :func:`survive`).
     """
     X = pop.get("X")
@@ -64,7 +66,12 @@ def front_leaders(pop: Population, n: int, rng: np.random.Generator) -> np.ndarr
         first = np.array([int(np.argmin(pop.get("CV")[:, 0]))])
     a = rng.choice(first, size=n)
     b = rng.choice(first, size=n)
-    return X[np.where(crowd[a] >= crowd[b], a, b)]
+    lead = np.where(crowd[a] >= crowd[b], a, b)
+    if first.size > 1:
+        for i in np.flatnonzero(lead == np.arange(n)):
+            others = first[first != i]
+            lead[i] = others[rng.integers(others.size)]
+    return X[lead]
 
 
 def dominates(Fa: np.ndarray, CVa: np.ndarray, Fb: np.ndarray, CVb: np.ndarray) -> np.ndarray:

@@ -65,6 +65,29 @@ def coati_weight(frac: float) -> float:
     return 1.0 + np.sin(0.5 * np.pi * (1.0 - frac))
 
 
+def explore_moves(X: np.ndarray, targets: np.ndarray, toward: np.ndarray, w: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Eq. 53–56 (translation-invariant form): ``x + w r I (target - x)`` where ``toward``,
+    else ``x + w r (x - target)``; r ~ U(0, 1) per variable, I in {1, 2} per coati."""
+    n, d = X.shape
+    r = rng.random((n, d))
+    big_i = rng.integers(1, 3, size=(n, 1)).astype(float)
+    step = np.where(toward[:, None], big_i * (targets - X), X - targets)
+    return X + w * r * step
+
+
+def exploit_moves(X: np.ndarray, xl: np.ndarray, xu: np.ndarray, generation: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Eq. 57 (translation-invariant form): ``x + (1 - 2 r1) r2 (ub - lb) / g``."""
+    r1, r2 = rng.random(X.shape), rng.random(X.shape)
+    return X + (1.0 - 2.0 * r1) * r2 * (xu - xl) / generation
+
+
+def opposite(X: np.ndarray, xl: np.ndarray, xu: np.ndarray, k: float = 1.0) -> np.ndarray:
+    """Eq. 58, lens-imaging opposition: ``(ub + lb)/2 + (ub + lb)/(2k) - x/k``."""
+    return 0.5 * (xu + xl) + 0.5 * (xu + xl) / k - X / k
+
+
 class IMOCOA(Algorithm):
     """Improved multi-objective coati optimisation (module docstring: moves, decisions).
 
@@ -118,18 +141,14 @@ class IMOCOA(Algorithm):
         elif self.stage == "explore":
             Xn = self._explore(X, rng)
         elif self.stage == "exploit":
-            r1, r2 = rng.random(X.shape), rng.random(X.shape)
-            Xn = X + (1.0 - 2.0 * r1) * r2 * (self.xu - self.xl) / self.generation
+            Xn = exploit_moves(X, self.xl, self.xu, self.generation, rng)
         else:
-            c = 0.5 * (self.xl + self.xu)
-            Xn = c + (c - X) / self.k
+            Xn = opposite(X, self.xl, self.xu, self.k)
         return Population.new(X=capped(self, clip(Xn, self.xl, self.xu)))
 
     def _explore(self, X: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         w = coati_weight(progress(self)) if self.adaptive_weight else 1.0
-        n, d = X.shape
-        r = rng.random((n, d))
-        big_i = rng.integers(1, 3, size=(n, 1)).astype(float)
+        n = len(X)
         target = front_leaders(self.pop, n, rng)
         toward = np.ones(n, dtype=bool)
         gi = self.ground_idx[: len(self.ground)] if self.ground is not None else []
@@ -138,8 +157,7 @@ class IMOCOA(Algorithm):
             F, CV = self.pop.get("F", "CV")
             toward[gi] = dominates(self.ground.get("F"), self.ground.get("CV")[:, 0],
                                    F[gi], CV[gi, 0])
-        step = np.where(toward[:, None], big_i * (target - X), X - target)
-        return X + w * r * step
+        return explore_moves(X, target, toward, w, rng)
 
     # ---- survival and the stage machine ------------------------------------------------
 

@@ -9,11 +9,13 @@ population and an adaptive sine weight (seed eq. 43–51), as pymoo algorithms.
 Usage: ``pymoo.optimize.minimize(problem, LTIWOA(pop_size=30), ("n_evals", 3000), seed=1)``.
 
 The moves (Mirjalili & Lewis 2016, seed eq. 44–48), per whale and iteration, with
-``a = 2 (1 - t/T)`` decreasing linearly, ``A = 2 a r1 - a`` (one scalar per whale),
-``C = 2 r2`` (one value per variable), ``p ~ U(0, 1)``, ``l ~ U(-1, 1)``, ``b = 1``:
+``a = 2 (1 - t/T)`` decreasing linearly, ``A = 2 a r1 - a`` and ``C = 2 r2`` (one value
+per variable), ``p ~ U(0, 1)`` and ``l ~ U(-1, 1)`` (one per whale), ``b = 1``:
 
-* ``p < 0.5, |A| < 1`` encircle the leader:  ``X' = X* - w A C |X* - X|``      (eq. 45, 51)
-* ``p < 0.5, |A| >= 1`` search near a random whale:  ``X' = Xr - A C |Xr - X|``  (eq. 46)
+* ``p < 0.5``, variables with ``|A| < 1``: encircle the leader,
+  ``X' = X* - w A C |X* - X|``                                           (eq. 45, 51)
+* ``p < 0.5``, variables with ``|A| >= 1``: search near a random whale,
+  ``X' = Xr - A C |Xr - X|``                                             (eq. 46)
 * ``p >= 0.5`` bubble-net spiral:  ``X' = X* + w |X* - X| e^{b l} cos(2 pi l)``  (eq. 44)
 
 Decisions where the paper is inconsistent (all whales then clipped to the bounds):
@@ -38,8 +40,14 @@ Decisions where the paper is inconsistent (all whales then clipped to the bounds
    termination, so the schedules of ``a`` and ``w`` fit any budget.
 4. WOA keeps no greedy selection: every whale moves every iteration; the best position
    ever seen is the leader X* and the result. ``l`` is drawn in [-1, 1] as in the paper's
-   text (Mirjalili's code draws it in [a2, 1]). As in Mirjalili's code, A and the branch
-   are drawn once per whale, and the random whale of eq. 46 is drawn per variable.
+   text (Mirjalili's code draws it in [a2, 1]).
+5. A and C are vectors (one value per variable), as both papers write them, and the
+   |A| < 1 test is per variable. Mirjalili's reference code draws one scalar A per whale;
+   then, because |X* - X| >= 0, every variable of a whale is displaced in the same
+   direction from the leader (measured on shifted 10-D Rastrigin, 5000 evaluations,
+   6 seeds: median best f 41–44 with a scalar A, 17–24 with a vector A). The spiral keeps
+   one l per whale, as published. As in that code, the random whale of eq. 46 is drawn
+   per variable.
 """
 
 from __future__ import annotations
@@ -72,7 +80,7 @@ def whale_moves(X: np.ndarray, leaders: np.ndarray, frac: float, w: float, b: fl
     """
     n, d = X.shape
     a = 2.0 * (1.0 - frac)
-    A = (2.0 * a * rng.random(n) - a)[:, None]
+    A = 2.0 * a * rng.random((n, d)) - a
     C = 2.0 * rng.random((n, d))
     p = rng.random(n)
     ell = rng.uniform(-1.0, 1.0, n)[:, None]
