@@ -110,3 +110,71 @@ def verdict_of(poles: np.ndarray) -> Stability:
                      frequency_hz=float(abs(worst.imag) / (2 * np.pi)),
                      damping_ratio=float(-worst.real / abs(worst)) if abs(worst) else 0.0,
                      stable=bool(worst.real < 0.0))
+
+
+REMEDY_KEYS = ("pilot_damping_N_s_per_m", "main_damping_N_s_per_m",
+               "pilot_spring_stiffness_N_per_m", "main_spring_stiffness_N_per_m",
+               "feed_restriction_diameter_m", "pilot_seat_diameter_m", "pilot_mass_kg")
+
+
+def stability(net, valve: str, steady_state=None, fmax: float = 40.0,
+              friction: str = "steady") -> Stability:
+    """Closed-loop stability of the pilot-operated valve ``valve`` where it is installed.
+
+    The valve (a link with a ``pilot_fcv``/``pilot_prv`` card) is linearised about its
+    equilibrium in ``steady_state`` (computed when not given); the network is seen from
+    its two nodes without it (``NetworkAdmittance(..., without=[valve])``); the poles are
+    the zeros of det(I + Z_n·Y_v) with frequency up to ``fmax`` [Hz]."""
+    from hydronet.elements import pilot_valve
+    from hydronet.elements.valve_family import PILOT_MODELS
+    from hydronet.errors import InputError
+    from hydronet.frequency.admittance import NetworkAdmittance
+    from hydronet.steady import steady
+    from hydronet.units import G
+
+    net.link_kind(valve)
+    card = net.cards.get(valve)
+    if card is None or card.model not in PILOT_MODELS:
+        raise InputError(f"{net.name}: link {valve!r} carries no pilot-operated valve card "
+                         f"(models {PILOT_MODELS})")
+    if fmax <= 0.0:
+        raise InputError(f"fmax must be positive, got {fmax!r}")
+    state = steady(net) if steady_state is None else steady_state
+    row = net.valves.loc[valve]
+    par = pilot_valve.parameters(card.model, card.params)
+    z = state.pilots[valve]
+    elevation = net.nodes["elevation"]
+    p1 = pilot_valve.pressure_of(state.head[row.start], elevation[row.start], par)
+    p2 = pilot_valve.pressure_of(state.head[row.end], elevation[row.end], par)
+    model = pilot_valve.linearise(par, z, p1, p2)
+    rho_g = float(par[pilot_valve.RHO]) * G
+    rest = NetworkAdmittance(net, state, friction=friction, without=[valve])
+    ports = [row.start, row.end]
+    poles = closed_loop_poles(lambda s: pilot_valve.port_admittance(model, s, rho_g),
+                              lambda s: rest.impedance_matrix(ports, s), fmax,
+                              extra_starts=np.linalg.eigvals(model[0]))
+    return verdict_of(poles)
+
+
+def remedies(net, valve: str, keys=REMEDY_KEYS, factor: float = 1.25, fmax: float = 40.0):
+    """What each card parameter does to the least-damped mode: the growth rate [1/s] with
+    the parameter scaled by ``factor`` (and by 1/factor), the valve re-balanced each time.
+    A pandas DataFrame indexed by card key, columns ``growth_up``, ``growth_down`` and
+    ``base``; the most stabilising change has the most negative growth."""
+    import pandas as pd
+
+    base = stability(net, valve, fmax=fmax).growth_rate
+    card = net.cards[valve]
+    rows = {}
+    for key in keys:
+        out = []
+        for f in (factor, 1.0 / factor):
+            net.cards[valve] = card.with_overrides({key: card.params[key] * f}, "remedies")
+            try:
+                out.append(stability(net, valve, fmax=fmax).growth_rate)
+            except Exception:  # noqa: BLE001 - a variant without equilibrium is reported
+                out.append(float("nan"))
+            finally:
+                net.cards[valve] = card
+        rows[key] = {"growth_up": out[0], "growth_down": out[1], "base": base}
+    return pd.DataFrame.from_dict(rows, orient="index")
