@@ -62,21 +62,23 @@ def test_transfer_matrix_is_eq13_frictionless_and_chains():
 
 def test_nodal_admittance_inverts_the_transfer_matrix():
     """[q1, -q2] = Y [h1, h2] must reproduce eq. 13: pick h1, h2, get q1, q2 from Y and
-    check [h1, q1] = T [h2, q2]; also for a long lossy pipe (Re Γ ≈ 400) without
-    overflow. Tolerance 1e-9 relative."""
-    for f, r, length in ((2.3, 5e-4, 1200.0), (400.0, 0.5, 5000.0)):
-        s = 2j * math.pi * f
-        z = pipe_law.series_impedance(s, 0.2, r, "steady")
-        ys, ym = pipe_law.nodal_admittance(s, length, 0.2, A_WAVE, z)
-        assert np.isfinite(ys) and np.isfinite(ym)
-        h1, h2 = 0.7 - 0.2j, -0.3 + 0.5j
-        q1, q2 = ys * h1 + ym * h2, -(ym * h1 + ys * h2)
-        if abs(ym) > 1e-200:
-            t = pipe_law.transfer_matrix(s, length, 0.2, A_WAVE, z)
-            assert np.allclose(t @ [h2, q2], [h1, q1], rtol=1e-9)
-        else:  # e^{-Γ} underflows: the ends decouple, each sees Zc
-            gamma_, zc = pipe_law.propagation(s, 0.2, A_WAVE, z)
-            assert ys == pytest.approx(1.0 / zc, rel=1e-9)
+    check [h1, q1] = T [h2, q2] (rel 1e-9). A long lossy pipe (Re Γ ≈ 385, cosh Γ ~ 1e167)
+    must not overflow: its ends decouple, each seeing Zc (y_s = 1/Zc, y_m ≈ 0)."""
+    s = 2j * math.pi * 2.3
+    z = pipe_law.series_impedance(s, 0.2, 5e-4, "steady")
+    ys, ym = pipe_law.nodal_admittance(s, 1200.0, 0.2, A_WAVE, z)
+    h1, h2 = 0.7 - 0.2j, -0.3 + 0.5j
+    q1, q2 = ys * h1 + ym * h2, -(ym * h1 + ys * h2)
+    t = pipe_law.transfer_matrix(s, 1200.0, 0.2, A_WAVE, z)
+    assert np.allclose(t @ [h2, q2], [h1, q1], rtol=1e-9)
+    s = 2j * math.pi * 400.0
+    z = pipe_law.series_impedance(s, 0.2, 500.0, "steady")
+    ys, ym = pipe_law.nodal_admittance(s, 5000.0, 0.2, A_WAVE, z)
+    gamma_, zc = pipe_law.propagation(s, 0.2, A_WAVE, z)
+    assert (gamma_ * 5000.0).real > 300.0
+    assert np.isfinite(ys) and np.isfinite(ym)
+    assert ys == pytest.approx(1.0 / zc, rel=1e-12)
+    assert abs(ym) < 1e-100 * abs(ys)
 
 
 def test_linearised_resistance_slope():
@@ -125,7 +127,8 @@ def test_laminar_friction_matches_zielke_and_poiseuille():
 def test_vardy_brown_turbulent_friction_limits():
     """The Vardy–Brown term vanishes as s → 0 (the steady R is not counted twice: Z → R
     within 1e-6) and tends to the laminar high-frequency boundary layer L_i s·2/sqrt(ŝ) at
-    high ŝ (the same A* = 1/(2√π); within 1 % at ŝ = 1e8 where B* ≈ 600 is negligible);
+    high ŝ (the same A* = 1/(2√π); within 1 % at |ŝ| = 1e8, where B* ≈ 2.5e3 at Re = 1e5
+    is negligible);
     it adds damping: Re Z > R at audio frequency."""
     d, r_lin, re = 0.2, 3e-3, 1e5
     z = pipe_law.series_impedance(2e-9j, d, r_lin, "unsteady", reynolds=re)
