@@ -9,6 +9,7 @@
 
 from hydronet.errors import HydronetError, InputError, ModelError, SimulationError
 from hydronet.frequency.response import frequency_response, impedance, resonances
+from hydronet.frequency.stability import stability
 from hydronet.network import Network, load, read_inp
 from hydronet.steady import SteadyState, steady
 from hydronet.transient import Results, Transient
@@ -18,5 +19,5 @@ __version__ = "0.1.0"
 __all__ = [
     "HydronetError", "InputError", "ModelError", "Network", "Results", "SimulationError",
     "SteadyState", "Transient", "load", "read_inp", "steady",
-    "frequency_response", "impedance", "resonances",
+    "frequency_response", "impedance", "resonances", "stability",
 ]

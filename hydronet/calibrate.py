@@ -39,10 +39,17 @@ class Calibration:
 
 def calibrate(evaluate: Callable[[dict], dict], unknowns: dict[str, tuple],
               targets: dict[str, tuple[float, float]], start: dict | None = None,
-              max_evaluations: int = 80) -> Calibration:
-    """Fit ``unknowns`` (name -> (low, high)) so that ``evaluate`` meets ``targets``."""
-    from scipy.optimize import least_squares
+              max_evaluations: int = 80, method: str = "least-squares") -> Calibration:
+    """Fit ``unknowns`` (name -> (low, high)) so that ``evaluate`` meets ``targets``.
 
+    ``method`` 'least-squares' (scipy's trust-region reflective, finite-difference
+    Jacobian: for smooth figures) or 'nelder-mead' (derivative-free on the sum of squared
+    residuals, within the bounds: for figures that are not smooth in the unknowns, such as
+    a limit cycle's amplitude)."""
+    from scipy.optimize import least_squares, minimize
+
+    if method not in ("least-squares", "nelder-mead"):
+        raise InputError(f"method must be 'least-squares' or 'nelder-mead', got {method!r}")
     if not unknowns or not targets:
         raise InputError("calibrate needs at least one unknown and one target")
     names = list(unknowns)
@@ -72,8 +79,13 @@ def calibrate(evaluate: Callable[[dict], dict], unknowns: dict[str, tuple],
         return np.array([(fig[name] - value) / scale
                          for name, (value, scale) in targets.items()])
 
-    fit = least_squares(residual, np.clip(u0, 0.0, 1.0), bounds=(0.0, 1.0),
-                        diff_step=1e-3, max_nfev=max_evaluations, x_scale=1.0)
+    if method == "least-squares":
+        fit = least_squares(residual, np.clip(u0, 0.0, 1.0), bounds=(0.0, 1.0),
+                            diff_step=1e-3, max_nfev=max_evaluations, x_scale=1.0)
+    else:
+        fit = minimize(lambda u: float(np.sum(residual(u) ** 2)), np.clip(u0, 0.0, 1.0),
+                       method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(names),
+                       options={"maxfev": max_evaluations, "xatol": 1e-3, "fatol": 1e-4})
     figures = figures_of(fit.x)
     return Calibration(
         fitted=params_of(fit.x), figures={k: float(v) for k, v in figures.items()},
