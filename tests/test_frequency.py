@@ -129,7 +129,7 @@ def test_vardy_brown_turbulent_friction_limits():
     within 1e-6) and tends to the laminar high-frequency boundary layer L_i s·2/sqrt(ŝ) at
     high ŝ (the same A* = 1/(2√π); within 1 % at |ŝ| = 1e8, where B* ≈ 2.5e3 at Re = 1e5
     is negligible);
-    it adds damping: Re Z > R at audio frequency."""
+    it adds damping: Re Z > R at 5 Hz."""
     d, r_lin, re = 0.2, 3e-3, 1e5
     z = pipe_law.series_impedance(2e-9j, d, r_lin, "unsteady", reynolds=re)
     assert z.real == pytest.approx(r_lin, rel=1e-6)
@@ -394,8 +394,9 @@ def test_moc_spectrum_of_a_valve_opening_pulse(tmp_path):
     """A 1 % dip of a throttling valve's opening τ (0.1 s) at the end of a 1 km pipe:
     the MOC's head at the valve against frequency_response(excite=valve) × τ'(jω). The
     valve's small-signal conductance is ~0.1 of the pipe's 1/B, so the node is nearly a
-    dead end and the peaks are sharp; the record (60 s) outlasts the ringing. Peaks within
-    one bin; magnitudes at the first six within 5 %."""
+    dead end and the peaks are sharp; the record (60 s) outlasts the ringing (below 2e-3 of
+    its peak at the end). Peaks within one bin; magnitudes at the first six within 5 %
+    (measured 0.7 %)."""
     body = """
 [JUNCTIONS]
 J1  0  0
@@ -417,6 +418,7 @@ V1  J1  R2  50  TCV  45  0
     res = sim.record(["J1"], []).run()
     t = res.head.index.to_numpy()
     h = res.head["J1"].to_numpy() - res.head["J1"].iloc[0]
+    assert np.abs(h[-400:]).max() < 2e-3 * np.abs(h).max()  # the ringing has decayed
     hf, f = _fft(h, dt)
     xf, _ = _fft(np.interp(t, [0, 1.0, 1.05, 1.1, T], [0, 0, -d, 0, 0]), dt)
     band = f < 4.0
