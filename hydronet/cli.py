@@ -191,6 +191,9 @@ def _spectrum(args) -> int:
     if args.points < 3:
         raise hydronet.InputError(f"--points must be at least 3, got {args.points}")
     y = NetworkAdmittance(net, friction=args.friction, demand_model=args.demand_model)
+    if y.index(args.at) < 0:
+        raise hydronet.InputError(f"{net.name}: node {args.at!r} has a fixed head (a reservoir, "
+                                  f"or joined to one by an open device): its impedance is 0")
     z = hydronet.impedance(y, args.at, np.linspace(args.fmax / args.points, args.fmax,
                                                    args.points))
     found = hydronet.resonances(y, args.at, args.fmax, points=args.points, sweep=z)

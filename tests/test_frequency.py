@@ -574,3 +574,6 @@ P1  R1  J1  1200  300  0.05  0  Open
     assert main(["spectrum", str(net_path), "--at", "nope", "--fmax", "2",
                  "--out", str(out)]) == 1
     assert "no node with id 'nope'" in capsys.readouterr().err
+    assert main(["spectrum", str(net_path), "--at", "R1", "--fmax", "2",
+                 "--out", str(out)]) == 1
+    assert "fixed head" in capsys.readouterr().err
