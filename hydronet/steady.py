@@ -61,7 +61,8 @@ def steady(net: Network) -> SteadyState:
 
 
 PILOT_TOLERANCE = 1e-7  # relative change of a pilot valve's flow between iterations
-PILOT_ITERATIONS = 60
+PILOT_ITERATIONS = 80
+LOG_K_RESOLUTION = 1e-8
 
 
 def _with_pilots(net: Network, pilots: dict) -> SteadyState:
@@ -72,7 +73,7 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
     wn = copy.deepcopy(net.wn)
     wn.options.hydraulic.accuracy = min(wn.options.hydraulic.accuracy, 1e-8)
     wn.options.hydraulic.trials = max(wn.options.hydraulic.trials, 200)
-    states, previous = {}, {}
+    states: dict = {}
     params = {lid: pv.parameters(card.model, card.params) for lid, card in pilots.items()}
     state = _epanet(wn, net.name)  # first pass: the valves at their EPANET settings
     for lid, card in pilots.items():
@@ -83,10 +84,19 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
         start, end, diameter = v.start_node_name, v.end_node_name, v.diameter
         wn.remove_link(lid)
         wn.add_valve(lid, start, end, diameter, "TCV", 0.0, 1.0)
+    # Unknown per valve: u = ln K of the TCV that stands in for it in EPANET. Residual:
+    # r(u) = (q_valve - q_epanet) / q_scale, the flow the valve's own equilibrium passes at
+    # EPANET's pressures minus the flow EPANET sends through the TCV. r rises with u (a
+    # more lossy stand-in lowers the outlet pressure and raises the drop, so the valve
+    # opens or passes more), so each valve's root is bracketed by stepping u and then found
+    # by regula falsi (Illinois); a plain fixed point diverges for steep valves (a PRV
+    # passes whatever the demand needs).
+    brackets: dict[str, dict] = {lid: {} for lid in pilots}  # (u, r) with r < 0 / r > 0
+    log_k = {}
     for iteration in range(PILOT_ITERATIONS):
         if iteration:
             state = _epanet(wn, net.name)
-        change = 0.0
+        converged = True
         for lid, card in pilots.items():
             par = params[lid]
             row = net.valves.loc[lid]
@@ -102,19 +112,52 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
                                  ) from None
             q1, _ = pv.main_flow(z[pv.X], p1, p2, par)
             q_feed, _ = pv.side_flows(z, p1, p2, par)
-            q = q1 + q_feed
+            q_valve = q1 + q_feed
             states[lid] = z
-            change = max(change, abs(q - previous.get(lid, 0.0)) / max(abs(q), 1e-12))
-            previous[lid] = q
-            area = math.pi * row["diameter"] ** 2 / 4.0
-            dh = state.head[row["start"]] - state.head[row["end"]]
-            k_equiv = 2.0 * G * area**2 * max(dh, 0.0) / max(q * q, 1e-30) if q > 0 else 1e12
-            wn.get_link(lid).initial_setting = k_equiv
-        if change < PILOT_TOLERANCE:
+            if not iteration:  # start from the loss the valve implies at EPANET's heads
+                area = math.pi * row["diameter"] ** 2 / 4.0
+                dh = max(state.head[row["start"]] - state.head[row["end"]], 1e-6)
+                k0 = 2.0 * G * area**2 * dh / max(q_valve * q_valve, 1e-30)
+                log_k[lid] = math.log(min(max(k0, 1e-2), 1e9))
+                converged = False
+            else:
+                q_net = float(state.flow[lid])
+                r = (q_valve - q_net) / max(abs(q_net), abs(q_valve), 1e-9)
+                if abs(r) > PILOT_TOLERANCE and not _pinned(brackets[lid]):
+                    converged = False
+                    log_k[lid] = _next_log_k(brackets[lid], log_k[lid], r)
+            wn.get_link(lid).initial_setting = math.exp(log_k[lid])
+        if converged:
             state.pilots = states
             return state
     raise ModelError(f"{net.name}: the pilot valves and the network found no common steady "
                      f"state in {PILOT_ITERATIONS} iterations")
+
+
+def _pinned(bracket: dict) -> bool:
+    """True once a valve's bracket on ln K is narrower than LOG_K_RESOLUTION: EPANET's
+    heads (single precision in its output) then cannot resolve the residual further; the
+    flow mismatch left is of the order of the heads' rounding times the valve's slope."""
+    low, high = bracket.get("low"), bracket.get("high")
+    return low is not None and high is not None and abs(high[0] - low[0]) < LOG_K_RESOLUTION
+
+
+def _next_log_k(bracket: dict, u: float, r: float) -> float:
+    """The next ln K of one pilot valve's stand-in from the residual r at u (see
+    ``_with_pilots``): step by 1 towards the root until it is bracketed, then regula falsi
+    with the Illinois modification (halve the weight of an end point kept twice)."""
+    side, other = ("low", "high") if r < 0 else ("high", "low")
+    if bracket.get("last") == side and bracket.get(other) is not None:
+        u_o, r_o = bracket[other]
+        bracket[other] = (u_o, 0.5 * r_o)
+    bracket[side] = (u, r)
+    bracket["last"] = side
+    if bracket.get("low") is None:
+        return u - 1.0
+    if bracket.get("high") is None:
+        return u + 1.0
+    (u0, r0), (u1, r1) = bracket["low"], bracket["high"]
+    return u0 - r0 * (u1 - u0) / (r1 - r0)
 
 
 def _epanet(wn, name: str) -> SteadyState:

@@ -292,6 +292,28 @@ def equilibrium(p1: float, p2: float, par: np.ndarray, z0: np.ndarray | None = N
     return z
 
 
+def preload_for_setpoint(params: dict, setpoint_pa: float) -> float:
+    """Pilot spring preload y0 [m] of a ``pilot_prv`` card that makes it hold the outlet
+    gauge pressure ``setpoint_pa`` [Pa] at rest, as a fitter sets it.
+
+    At rest the pilot drains exactly what the feed restriction admits, and with the
+    control-chamber pressure about midway between inlet and outlet that takes a pilot
+    opening o = Cd_r·A_r / (Cd2·π·d0) (a fraction of a millimetre: pilots work close to
+    their seat). The static pilot balance at that travel y = y_max - o,
+    P_set·A4 = K2·(y0 + y) + k_m2·y, gives y0 (the pressure on the pilot seat, (P3 - P2)·A3,
+    is a few newtons against hundreds and is left out; the held pressure then sits a few
+    kPa above the setting, and droops with flow by (K2 + k_m2)·Δy/A4)."""
+    a4 = diaphragm_area(params["pilot_diaphragm_diameter_m"],
+                        params["pilot_diaphragm_top_diameter_m"])
+    feed = params["feed_discharge_coefficient"] * math.pi * \
+        params["feed_restriction_diameter_m"] ** 2 / 4.0
+    opening = feed / (params["pilot_discharge_coefficient"] * math.pi
+                      * params["pilot_seat_diameter_m"])
+    y = max(params["pilot_stroke_m"] - opening, 0.0)
+    k2 = params["pilot_spring_stiffness_N_per_m"]
+    return (setpoint_pa * a4 - params["pilot_diaphragm_rebound_N_per_m"] * y) / k2 - y
+
+
 def diaphragm_area(outer: float, top: float, stem: float = 0.0) -> float:
     """Effective area of a diaphragm [m²] (paper eq. 15 and 25)."""
     return math.pi * (outer**2 + outer * top + top**2) / 12.0 - math.pi * stem**2 / 4.0

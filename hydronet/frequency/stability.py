@@ -85,11 +85,14 @@ def _newton(f: Callable[[complex], complex], s: complex) -> complex | None:
     """Newton's method on f from s with a secant-free complex derivative (f is analytic:
     one finite difference gives f'); None if it does not converge."""
     for _ in range(NEWTON_ITERATIONS):
-        fs = f(s)
+        try:
+            fs = f(s)
+            h = 1e-7 * max(abs(s), 1.0)
+            dfs = (f(s + h) - fs) / h
+        except np.linalg.LinAlgError:  # landed on a pole of the valve or the network
+            return None
         if not np.isfinite(fs):
             return None
-        h = 1e-7 * max(abs(s), 1.0)
-        dfs = (f(s + h) - fs) / h
         if dfs == 0 or not np.isfinite(dfs):
             return None
         ds = -fs / dfs

@@ -95,6 +95,7 @@ def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
 
     known = catalogue()
     assigned = {}
+    explicit_preload: set[str] = set()
     for lid, link in wn.links():
         if link.tag and link.tag in known:
             assigned[lid] = known[link.tag]
@@ -110,6 +111,12 @@ def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
                              f"catalogue ({', '.join(sorted(known))})")
         card = known[name] if name is not None else assigned[lid]
         assigned[lid] = card.with_overrides(entry, f"{where} sidecar [valves.{lid}]")
+        if "pilot_spring_preload_m" in entry:
+            explicit_preload.add(lid)
+    for lid, card in list(assigned.items()):
+        if (card.model == "pilot_prv" and lid in valves.index and lid not in explicit_preload
+                and valves.loc[lid, "valve_type"] == "PRV"):
+            assigned[lid] = _pilot_set_to(card, float(valves.loc[lid, "setting"]), lid, where)
     for lid, card in assigned.items():
         if lid in pumps.index:
             raise InputError(f"{where}: card {card.id!r} on pump {lid!r}: pumps take no "
@@ -118,6 +125,20 @@ def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
             raise InputError(f"{where}: check-valve card {card.id!r} on valve {lid!r}; put "
                              f"it on a pipe (EPANET models check valves as CV pipes)")
     return assigned
+
+
+def _pilot_set_to(card, setting_m: float, lid: str, where: str):
+    """A pilot PRV card on an EPANET PRV, its pilot spring set (as a fitter would) to hold
+    EPANET's pressure setting [m of water] (``pilot_valve.preload_for_setpoint``)."""
+    from hydronet.elements import pilot_valve
+    from hydronet.units import RHO_WATER, G
+
+    preload = pilot_valve.preload_for_setpoint(card.params, RHO_WATER * G * setting_m)
+    if preload <= 0.0:
+        raise InputError(f"{where}: PRV {lid!r} setting {setting_m:.2f} m is below what the "
+                         f"pilot spring of card {card.id!r} can hold; use a softer spring")
+    return card.with_overrides({"pilot_spring_preload_m": preload},
+                               f"{where}: {lid} set to its EPANET setting")
 
 
 def _finite_positive(x) -> bool:
