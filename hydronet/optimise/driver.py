@@ -220,7 +220,7 @@ def _optimise(study: Study, loc: _Location, records: dict, rnd: int,
 def _cross_validate(study: Study, link: str, rnd: int, X, Y) -> list[dict]:
     from sklearn.model_selection import KFold
 
-    k = min(CV_FOLDS, len(X))
+    k = min(int(study.surrogate.get("cv_folds", CV_FOLDS)), len(X))
     pred = np.full_like(Y, np.nan)
     for train, test in KFold(k, shuffle=True, random_state=study.seed).split(X):
         model = make_surrogate(study.surrogate, study.seed, str(study.path))

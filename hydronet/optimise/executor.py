@@ -147,7 +147,7 @@ class Executor:
         attempts = dict.fromkeys(todo, 0)
         futures = {}
         for key, s in todo.items():
-            futures[client.submit(function, s, key=f"hydronet-{key}-0", pure=False)] = key
+            futures[client.submit(function, s, pure=False)] = key
             attempts[key] = 1
         queue = as_completed(list(futures))
         bar = tqdm(total=len(todo), desc=desc, disable=not self.progress, leave=False)
@@ -158,8 +158,7 @@ class Executor:
                     record = dict(key=key, status="ok", attempts=attempts[key], error=None,
                                   spec=todo[key], result=future.result())
                 elif attempts[key] <= self.retries:
-                    retry = client.submit(function, todo[key], pure=False,
-                                          key=f"hydronet-{key}-{attempts[key]}")
+                    retry = client.submit(function, todo[key], pure=False)
                     attempts[key] += 1
                     futures[retry] = key
                     queue.add(retry)

@@ -8,6 +8,9 @@ column per output):
 ``ltiwoa-bp``    ``hydronet.optimise.surrogate.LTIWOABPNetwork``;
 ``module:Class`` any class with that interface.
 
+Other keys of ``[surrogate]`` go to the constructor, except ``cv_folds`` (the k of the
+k-fold cross-validation reported in surrogate_metrics.csv, default 5).
+
 Optimisers (pymoo algorithms): ``nsga2`` (pymoo's NSGA-II), ``imocoa``
 (``hydronet.optimise.algorithms.imocoa.IMOCOA``) or ``module:Class``. Every other key of
 the table is passed to the constructor (``population`` -> ``pop_size``; ``generations`` is
@@ -35,7 +38,7 @@ class GaussianProcess:
     length scale per input plus a white-noise term, hyper-parameters by maximum likelihood
     with restarts from ``seed``."""
 
-    def __init__(self, seed: int = 0, restarts: int = 3):
+    def __init__(self, seed: int = 0, restarts: int = 1):
         self.seed = seed
         self.restarts = restarts
 
@@ -85,7 +88,7 @@ def _resolve(name: str, table: dict, what: str, where: str):
 def make_surrogate(options: dict, seed: int, where: str = "study"):
     """A fresh surrogate from the study's ``[surrogate]`` table."""
     cls = _resolve(options["name"], SURROGATES, "surrogate", where)
-    kwargs = {k: v for k, v in options.items() if k != "name"}
+    kwargs = {k: v for k, v in options.items() if k not in ("name", "cv_folds")}
     try:
         return cls(seed=seed, **kwargs)
     except TypeError:

@@ -141,9 +141,7 @@ def simulate(spec: dict) -> dict:
     step = step_response(flow, sc["t_step_s"], band=sc["band"], tail=sc["tail_s"])
     t = flow.index.to_numpy()
     y = flow.to_numpy()
-    tail = y[t >= t[-1] - sc["tail_s"]]
-    settled = bool(np.all(np.abs(tail - step.stable) <= sc["band"] * abs(step.stable)))
-    response = step.response_time if settled else float(t[-1] - sc["t_step_s"])
+    response, settled = settling(flow, sc["t_step_s"], sc["band"], sc["tail_s"])
     every = max(1, len(t) // SERIES_POINTS)
     env = res.envelope
     junctions = env.index.intersection(net.nodes.index[net.nodes["type"] == "junction"])
@@ -153,6 +151,22 @@ def simulate(spec: dict) -> dict:
                 min_pressure_head_m=float(env.loc[junctions, "pressure_min"].min()),
                 series_t_s=[float(v) for v in t[::every]],
                 series_flow_t_per_h=[float(v) for v in y[::every]])
+
+
+def settling(signal, t_step: float, band: float = 0.05, tail: float = 0.5
+             ) -> tuple[float, bool]:
+    """(response time [s], settled) of ``signal`` (indexed by time [s]) after ``t_step``:
+    :func:`~hydronet.transient.metrics.step_response`'s response time when the signal
+    stays within ±``band`` of its stable value over the whole tail window, else the run
+    length after the step and False (a design that never settles)."""
+    from hydronet.transient.metrics import step_response
+
+    step = step_response(signal, t_step, band=band, tail=tail)
+    t = signal.index.to_numpy()
+    y = signal.to_numpy()
+    window = y[t >= t[-1] - tail]
+    settled = bool(np.all(np.abs(window - step.stable) <= band * abs(step.stable)))
+    return (step.response_time if settled else float(t[-1] - t_step)), settled
 
 
 def _gauge(head, net):
