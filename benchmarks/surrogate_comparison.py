@@ -79,6 +79,24 @@ def run(seeds: int) -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.concat(rows, ignore_index=True), fit_s
 
 
+def start_diagnostics(seeds: int) -> pd.DataFrame:
+    """Where each BP variant starts, on the clean 50-point data of every seed: training MSE
+    (normalised units), RMS of the parameters, and the fraction of hidden activations
+    with |tanh| > 0.9 (saturated: gradients shrunk tenfold or more) - means over seeds."""
+    rows = []
+    for seed in range(seeds):
+        X, Y = data(seed, noisy=False)
+        for factory in (BPNetwork, LTIWOABPNetwork):
+            model = factory(seed=seed).fit(X, Y)
+            w0 = model.starts[0]
+            act, _ = model.shape.hidden(model.x_scaler.forward(X), w0[None])
+            rows.append(dict(model=model.name, start_mse=model.initial_mse[0],
+                             start_rms=float(np.sqrt(np.mean(w0 * w0))),
+                             saturated=float(np.mean(np.abs(act) > 0.9)),
+                             trained_mse=model.training_mse))
+    return pd.DataFrame(rows).groupby("model", sort=False).mean()
+
+
 def summary(per_seed: pd.DataFrame) -> pd.DataFrame:
     """Mean and standard deviation over the seeds, per case, model and objective."""
     grouped = per_seed.groupby(["case", "model", "objective"], sort=False)
@@ -155,6 +173,7 @@ def main() -> None:
     test = paired(per_seed, "L-TIWOA-BP", "BP")
     control = paired(per_seed, "L-TIWOA-BP", "BP x5")
     short = paired(per_seed, "L-TIWOA-BP 50 it", "BP 50 it")
+    starts = start_diagnostics(args.seeds)
     pd.set_option("display.width", 160)
     pd.set_option("display.max_rows", 200)
     print(table.to_string(float_format=lambda v: f"{v:.4g}"))
@@ -164,6 +183,8 @@ def main() -> None:
     print(control.to_string(index=False))
     print("\nL-TIWOA-BP 50 it vs BP 50 it:")
     print(short.to_string(index=False))
+    print("\nstarting points (clean data, all 50 samples, mean over seeds):")
+    print(starts.to_string(float_format=lambda v: f"{v:.3g}"))
     print("\nmean wall time per fit [s]:")
     print(fit_s.to_string(float_format=lambda v: f"{v:.3f}"))
     answer = verdict(test)
@@ -172,10 +193,11 @@ def main() -> None:
     print("\n" + answer + "\n\nWith training cut at 50 iterations: " + short_answer)
     print(f"\ntotal wall time {wall:.0f} s")
     if not args.no_write:
-        write_docs(args.seeds, table, test, control, short, fit_s, answer, short_answer, wall)
+        write_docs(args.seeds, table, test, control, short, starts, fit_s, answer,
+                   short_answer, wall)
 
 
-def write_docs(seeds, table, test, control, short, fit_s, answer, short_answer,
+def write_docs(seeds, table, test, control, short, starts, fit_s, answer, short_answer,
                wall) -> None:
     text = f"""# Surrogates: BP, L-TIWOA-BP, Gaussian process, MLP
 
@@ -238,6 +260,28 @@ Against the restart control (BP x5):
 With training cut at 50 iterations (L-TIWOA-BP 50 it against BP 50 it):
 
 {markdown(short.set_index(["case", "objective"]), 3)}
+
+## Where the two networks start
+
+Training MSE (normalised units) at the start and after training, RMS of the 131
+parameters at the start, and the fraction of hidden activations with |tanh| > 0.9 at
+the start; clean data, all 50 samples, mean over seeds:
+
+{markdown(starts, 3)}
+
+The L-TIWOA start fits the data better than a Xavier draw, but with larger weights and
+more saturated hidden units; where the two trained networks end up is what the
+cross-validated tables above measure.
+
+## Caveats
+
+- The problem is an analytic stand-in, not the valve simulation: these figures say how
+  the methods compare on a smooth 4 -> 3 map of the valve study's size and sampling,
+  not how accurate a surrogate of the real valve is (that is measured in the study
+  itself, `surrogate_metrics.csv`).
+- "Plain BP" here is full-batch L-BFGS to convergence; the paper's BP training
+  algorithm, its stopping rule and its L-TIWOA settings (population, iterations, search
+  box) are not given, so its comparison may have used a weaker baseline.
 
 ## Fit time
 

@@ -85,6 +85,16 @@ def test_leave_one_out_of_the_mean_predictor_is_exact():
     assert list(table["model"].unique()) == ["mean"]
 
 
+def test_bp_classes_importable_from_the_surrogate_module():
+    """The study runner names them ``hydronet.optimise.surrogate:BPNetwork`` etc."""
+    import importlib
+
+    module = importlib.import_module("hydronet.optimise.surrogate")
+    assert module.BPNetwork is BPNetwork and module.LTIWOABPNetwork is LTIWOABPNetwork
+    with pytest.raises(AttributeError):
+        module.NoSuchModel  # noqa: B018
+
+
 def test_scaler_maps_training_range_to_unit_interval_and_back():
     A = np.array([[1.0, 5.0, 3.0], [3.0, -5.0, 3.0], [2.0, 0.0, 3.0]])
     scaler = MinMaxScaler().fit(A)

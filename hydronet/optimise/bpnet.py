@@ -50,6 +50,7 @@ class BPShape:
         self.size = self.d * self.h + self.h + self.h * self.m + self.m
         cuts = np.cumsum([self.d * self.h, self.h, self.h * self.m])
         self.cuts = [int(c) for c in cuts]
+        self.mask = self.weight_mask()
 
     def unpack(self, P: np.ndarray):
         """W1 (p,d,H), b1 (p,H), W2 (p,H,m), b2 (p,m) of parameter rows P (p, K)."""
@@ -89,7 +90,7 @@ class BPShape:
         act, W1, W2 = act[0], W1[0], W2[0]
         err = act @ W2 + w[self.cuts[2]:] - Y
         n_terms = err.size
-        mask = self.weight_mask()
+        mask = self.mask
         loss = float(np.sum(err * err) / n_terms + l2 * np.sum(mask * w * w))
         d_out = 2.0 * err / n_terms                       # dJ/dy (n, m)
         g_W2 = act.T @ d_out
@@ -149,8 +150,9 @@ class BPNetwork(Surrogate):
     def _fit(self, Xn, Yn):
         self.shape = BPShape(Xn.shape[1], self.hidden, Yn.shape[1], self.activation)
         self.initial_mse = []
+        self.starts = self._starts(Xn, Yn)      # kept for diagnostics
         best = None
-        for w0 in self._starts(Xn, Yn):
+        for w0 in self.starts:
             self.initial_mse.append(float(self.shape.mse(Xn, Yn, w0[None])[0]))
             w, loss = self._train(w0, Xn, Yn)
             if best is None or loss < best[1]:
