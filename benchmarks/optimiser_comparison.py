@@ -65,7 +65,7 @@ SO_ALGOS = {
     "WOA + sine weight only": lambda: LTIWOA(pop_size=SO_POP, chaos=False),
     "L-TIWOA, eq. 51 as printed (origin-dependent)": lambda: LTIWOA(
         pop_size=SO_POP, literal=True),
-    "WOA as published (|C X* - X|, origin-dependent)": lambda: WOA(
+    "WOA as published (abs(C X* - X), origin-dependent)": lambda: WOA(
         pop_size=SO_POP, literal=True),
     "DE (pymoo)": lambda: DE(pop_size=SO_POP),
     "GA (pymoo)": lambda: GA(pop_size=SO_POP),
@@ -95,6 +95,7 @@ SO_PROBLEMS = {
     "sphere 10-D, shifted": lambda: ShiftedSphere(10),
     "Rastrigin 10-D, optimum at 0": lambda: ShiftedRastrigin(10, shift=0.0),
     "Rastrigin 10-D, shifted": lambda: ShiftedRastrigin(10),
+    "sphere 150-D, shifted (size of a BP weight vector)": lambda: ShiftedSphere(150),
 }
 
 
@@ -129,6 +130,17 @@ def _p(a: np.ndarray, b: np.ndarray) -> str:
     return f"{mannwhitneyu(a, b, alternative='two-sided').pvalue:.2g}"
 
 
+def _vs(a: np.ndarray, b: np.ndarray, stat=np.mean) -> str:
+    """'lower'/'higher' (statistic of a against b) with the Mann–Whitney p-value."""
+    word = "lower" if stat(a) < stat(b) else "higher" if stat(a) > stat(b) else "equal"
+    return f"{word} (p = {_p(a, b)})"
+
+
+MO_PAIRS = [("IMOCOA", "MOCOA (plain: random init, w=1, no OBL)"),
+            ("MOLTIWOA", "MOWOA (plain: random init, w=1)"),
+            ("IMOCOA", MO_REF), ("MOLTIWOA", MO_REF)]
+
+
 def mo_tables(rows, seeds) -> tuple[list[str], list[str]]:
     out, verdict = [], []
     for pname in MO_PROBLEMS:
@@ -144,7 +156,9 @@ def mo_tables(rows, seeds) -> tuple[list[str], list[str]]:
                        f"{_p(d[:, 1], data[MO_REF][:, 1])} | {int(d[0, 2])} | "
                        f"{np.mean(d[:, 3]):.2f} |")
         best = min(data, key=lambda a: np.mean(data[a][:, 1]))
-        verdict.append(f"* {pname}: best mean IGD+ {best}.")
+        pairs = "; ".join(f"{a} vs {b}: IGD+ {_vs(data[a][:, 1], data[b][:, 1])}"
+                          for a, b in MO_PAIRS)
+        verdict.append(f"* {pname}: best mean IGD+ {best}. {pairs}.")
     return out, verdict
 
 
@@ -163,7 +177,7 @@ def so_tables(rows) -> tuple[list[str], list[str]]:
         best = min(data, key=lambda a: np.median(data[a]))
         lt, wo = np.median(data["L-TIWOA"]), np.median(data[SO_REF])
         verdict.append(f"* {pname}: best median {best}; L-TIWOA median {lt:.3g} vs plain "
-                       f"WOA {wo:.3g} (p = {_p(data['L-TIWOA'], data[SO_REF])}).")
+                       f"WOA {wo:.3g}: {_vs(data['L-TIWOA'], data[SO_REF], np.median)}.")
     return out, verdict
 
 
@@ -205,7 +219,7 @@ def main() -> None:
         "objective (no normalisation); IGD+ against 1000 front points (ZDT) or 861 "
         "Das–Dennis points on the unit sphere (DTLZ2).",
         f"* single-objective: population {SO_POP}, {args.so_evals} evaluations, 10 "
-        "variables in [-5.12, 5.12]; shift drawn once with seed 2024 "
+        "(or 150) variables in [-5.12, 5.12]; shift drawn once with seed 2024 "
         "(`benchmark_problems.default_shift`); DE and GA with pymoo's defaults.",
         "* p: two-sided Mann–Whitney U test over the seeds against the named reference "
         "(small p = the difference is unlikely to be seed noise).",
@@ -222,6 +236,23 @@ def main() -> None:
         "what is left of a result at x = 0 when the optimum is elsewhere; the two 'origin-"
         "dependent' rows use the moves exactly as printed (C and w multiply positions), "
         "hydronet's default rows the translation-invariant form (see `ltiwoa.py`).",
+        "",
+        "## The algorithms as implemented (derivations in the module docstrings)",
+        "",
+        "* `hydronet.optimise.algorithms.ltiwoa`: WOA moves with C and the adaptive weight "
+        "scaling the distance to the leader (the printed eq. 45/46/51 multiply positions, "
+        "which makes the search depend on where zero is); A and C per variable; weight "
+        "w = 0.4 + 0.5 sin(pi/2 (1 - t/T)) on the encircling and spiral moves; "
+        "Logistic–Tent initial population (eq. 49 with its second branch corrected). "
+        "MOLTIWOA: leaders from the first front by crowding tournament, NSGA-II survival.",
+        "* `hydronet.optimise.algorithms.imocoa`: per generation a random half of the "
+        "coatis gets an evaluated random 'ground iguana' (N/2 evaluations), exploration "
+        "(N), exploitation with a neighbourhood shrinking as 1/g (N), and with "
+        "probability 0.3 opposition-based learning (N): about 2.8 N evaluations per "
+        "generation, each batch followed by non-dominated sorting + crowding survival; "
+        "Tent-map initial population (alpha = 0.7); exploration weight "
+        "1 + sin(pi/2 (1 - t/T)).",
+        "* Both clip positions to the bounds, as WOA and COA do.",
         "",
         "## Multi-objective (mean ± std over the seeds)",
         *mo_out,

@@ -35,7 +35,8 @@ Decisions where the paper is inconsistent (all new positions are clipped to the 
   learning ``lb + ub - x``. The paper does not say when it is applied; we use
   Rahnamayan et al.'s (2008) generation jumping with ``jump_rate = 0.3``.
 * Eq. 53's "iguana" is drawn per coati from the first front by binary tournament on
-  crowding distance (the paper's Front_1 has many members; which one is unspecified).
+  crowding distance (the paper's Front_1 has many members; which one is unspecified),
+  never the coati itself while the front has another member (that move is no move).
 * Tent-map initialisation (eq. 52) via :class:`ChaoticSampling` ("tent", alpha = 0.7).
 """
 
