@@ -87,12 +87,9 @@ pipe_rating_MPa = 2.5
 samples = 5
 
 [surrogate]
-name = "gp"
-restarts = 0
 cv_folds = 3
 
 [optimiser]
-name = "nsga2"
 population = 12
 generations = 8
 
@@ -353,3 +350,25 @@ def test_cli_optimise_bad_study(tmp_path, capsys):
     path = write_study(tmp_path, STUDY.replace("samples = 5", "samples = 0"))
     assert main(["optimise", str(path), "--out", str(tmp_path / "o")]) == 1
     assert "doe.samples" in capsys.readouterr().err
+
+
+def test_plugins_by_name():
+    """The paper's surrogate and optimiser are the defaults; the references are selectable
+    by name and an unknown name is an input error naming the study."""
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+
+    from hydronet.optimise.algorithms.imocoa import IMOCOA
+    from hydronet.optimise.bpnet import LTIWOABPNetwork
+    from hydronet.optimise.plugins import make_optimiser, make_surrogate
+    from hydronet.optimise.surrogate import GaussianProcess
+
+    assert isinstance(make_surrogate({"name": "ltiwoa-bp"}, 0), LTIWOABPNetwork)
+    assert isinstance(make_surrogate({"name": "gp", "restarts": 0}, 0), GaussianProcess)
+    algorithm, generations = make_optimiser({"name": "nsga2", "population": 10,
+                                             "generations": 7}, 0)
+    assert isinstance(algorithm, NSGA2) and algorithm.pop_size == 10 and generations == 7
+    assert isinstance(make_optimiser({"name": "imocoa"}, 0)[0], IMOCOA)
+    with pytest.raises(hydronet.InputError, match="s.toml: surrogate 'kriging' is unknown"):
+        make_surrogate({"name": "kriging"}, 0, "s.toml")
+    with pytest.raises(hydronet.InputError, match="not available"):
+        make_optimiser({"name": "hydronet.optimise:Nothing"}, 0, "s.toml")

@@ -218,23 +218,18 @@ def _optimise(study: Study, loc: _Location, records: dict, rnd: int,
 
 
 def _cross_validate(study: Study, link: str, rnd: int, X, Y) -> list[dict]:
-    from sklearn.model_selection import KFold
+    """k-fold cross-validated MAE, MSE, RMSE, R² of every surrogate output
+    (:func:`hydronet.optimise.crossval.cross_validate`)."""
+    from hydronet.optimise.crossval import cross_validate
 
     k = min(int(study.surrogate.get("cv_folds", CV_FOLDS)), len(X))
-    pred = np.full_like(Y, np.nan)
-    for train, test in KFold(k, shuffle=True, random_state=study.seed).split(X):
-        model = make_surrogate(study.surrogate, study.seed, str(study.path))
-        pred[test] = model.fit(X[train], Y[train]).predict(X[test])
-    rows = []
-    for j, name in enumerate(study.objectives + study.constraints):
-        err = pred[:, j] - Y[:, j]
-        ss = np.sum((Y[:, j] - Y[:, j].mean()) ** 2)
-        rows.append(dict(location=link, round=rnd, output=name, n_train=len(X),
-                         surrogate=study.surrogate["name"], cv_folds=k,
-                         cv_mae=float(np.mean(np.abs(err))), cv_mse=float(np.mean(err**2)),
-                         cv_rmse=float(np.sqrt(np.mean(err**2))),
-                         cv_r2=float(1.0 - np.sum(err**2) / ss) if ss > 0 else np.nan))
-    return rows
+    outputs = study.objectives + study.constraints
+    table = cross_validate(lambda seed: make_surrogate(study.surrogate, seed, str(study.path)),
+                           X, Y, k=k, seed=study.seed, objectives=outputs)
+    return [dict(location=link, round=rnd, output=row["objective"], n_train=len(X),
+                 surrogate=study.surrogate["name"], cv_folds=k, cv_mae=row["MAE"],
+                 cv_mse=row["MSE"], cv_rmse=row["RMSE"], cv_r2=row["R2"])
+            for _, row in table.iterrows()]
 
 
 def _verify(study: Study, loc: _Location, records: dict, first: int, rnd: int,

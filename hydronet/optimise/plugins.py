@@ -3,9 +3,11 @@
 Surrogates (``fit(X, Y)``, ``predict(X) -> Y``; X in the design variables' units, Y one
 column per output):
 
-``gp``           :class:`GaussianProcess` below (scikit-learn, the reference);
-``bp``           ``hydronet.optimise.surrogate.BPNetwork`` (the paper's 4-16-3 network);
-``ltiwoa-bp``    ``hydronet.optimise.surrogate.LTIWOABPNetwork``;
+``gp``           ``hydronet.optimise.surrogate.GaussianProcess`` (scikit-learn reference);
+``mlp``          ``hydronet.optimise.surrogate.MLP`` (scikit-learn reference);
+``mean``         ``hydronet.optimise.surrogate.MeanPredictor`` (the baseline);
+``bp``           ``hydronet.optimise.bpnet.BPNetwork`` (the paper's 4-16-3 network);
+``ltiwoa-bp``    ``hydronet.optimise.bpnet.LTIWOABPNetwork`` (its L-TIWOA initialisation);
 ``module:Class`` any class with that interface.
 
 Other keys of ``[surrogate]`` go to the constructor, except ``cv_folds`` (the k of the
@@ -21,55 +23,15 @@ from __future__ import annotations
 
 import importlib
 
-import numpy as np
-
 from hydronet.errors import InputError
 
-SURROGATES = {"gp": "hydronet.optimise.plugins:GaussianProcess",
-              "bp": "hydronet.optimise.surrogate:BPNetwork",
-              "ltiwoa-bp": "hydronet.optimise.surrogate:LTIWOABPNetwork"}
+SURROGATES = {"gp": "hydronet.optimise.surrogate:GaussianProcess",
+              "mlp": "hydronet.optimise.surrogate:MLP",
+              "mean": "hydronet.optimise.surrogate:MeanPredictor",
+              "bp": "hydronet.optimise.bpnet:BPNetwork",
+              "ltiwoa-bp": "hydronet.optimise.bpnet:LTIWOABPNetwork"}
 OPTIMISERS = {"nsga2": "pymoo.algorithms.moo.nsga2:NSGA2",
               "imocoa": "hydronet.optimise.algorithms.imocoa:IMOCOA"}
-
-
-class GaussianProcess:
-    """Independent Gaussian processes per output (scikit-learn), inputs scaled to the unit
-    cube by the training data's range, outputs standardised; Matérn 5/2 kernel with one
-    length scale per input plus a white-noise term, hyper-parameters by maximum likelihood
-    with restarts from ``seed``."""
-
-    def __init__(self, seed: int = 0, restarts: int = 1):
-        self.seed = seed
-        self.restarts = restarts
-
-    def fit(self, X, Y) -> GaussianProcess:
-        import warnings
-
-        from sklearn.exceptions import ConvergenceWarning
-        from sklearn.gaussian_process import GaussianProcessRegressor
-        from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
-
-        X, Y = np.asarray(X, float), np.asarray(Y, float)
-        self.low, span = X.min(axis=0), np.ptp(X, axis=0)
-        self.span = np.where(span > 0, span, 1.0)
-        self.mean, std = Y.mean(axis=0), Y.std(axis=0)
-        self.std = np.where(std > 0, std, 1.0)
-        U, Z = (X - self.low) / self.span, (Y - self.mean) / self.std
-        self.models = []
-        for j in range(Y.shape[1]):
-            kernel = ConstantKernel(1.0, (1e-3, 1e3)) * Matern(
-                np.full(X.shape[1], 0.5), (1e-2, 1e2), nu=2.5) + WhiteKernel(1e-3, (1e-8, 1.0))
-            gp = GaussianProcessRegressor(kernel, n_restarts_optimizer=self.restarts,
-                                          random_state=self.seed + j)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                self.models.append(gp.fit(U, Z[:, j]))
-        return self
-
-    def predict(self, X) -> np.ndarray:
-        U = (np.asarray(X, float) - self.low) / self.span
-        Z = np.column_stack([m.predict(U) for m in self.models])
-        return Z * self.std + self.mean
 
 
 def _resolve(name: str, table: dict, what: str, where: str):

@@ -37,9 +37,9 @@
     [doe]
     samples = 50
     [surrogate]
-    name = "gp"                      # see hydronet.optimise.plugins
+    name = "ltiwoa-bp"               # the paper's; or bp, gp, mlp (hydronet.optimise.plugins)
     [optimiser]
-    name = "nsga2"
+    name = "imocoa"                  # the paper's; or nsga2
     population = 40
     generations = 60
     [verification]
@@ -144,8 +144,8 @@ class Study:
     pipe_rating_mpa: float | None
     vapour_pressure_head_m: float | None
     samples: int = 50
-    surrogate: dict = field(default_factory=lambda: {"name": "gp"})
-    optimiser: dict = field(default_factory=lambda: {"name": "nsga2"})
+    surrogate: dict = field(default_factory=lambda: {"name": "ltiwoa-bp"})
+    optimiser: dict = field(default_factory=lambda: {"name": "imocoa"})
     front_points: int = 8
     tolerance: float = 0.05
     max_rounds: int = 3
@@ -213,8 +213,8 @@ def load_study(path: str | Path) -> Study:
                                         "vapour_pressure_head_m", math.nan, -10.4, 1e3,
                                         "constraints."),
         samples=r.integer(r.table(data, "doe"), "samples", 50, 2, "doe."),
-        surrogate=_plugin(r, data, "surrogate", "gp"),
-        optimiser=_plugin(r, data, "optimiser", "nsga2"),
+        surrogate=_plugin(r, data, "surrogate", "ltiwoa-bp"),
+        optimiser=_plugin(r, data, "optimiser", "imocoa"),
         front_points=r.integer(verification, "front_points", 8, 1, "verification."),
         tolerance=r.number(verification, "tolerance", 0.05, 0.0, 10.0, "verification."),
         max_rounds=r.integer(verification, "max_rounds", 3, 1, "verification."),
