@@ -257,6 +257,10 @@ def test_non_dominated_knee_and_schemes():
     g = np.zeros((len(F), 1))
     g[3] = 1.0  # infeasible
     assert 3 not in pareto.non_dominated(F, g)
+    g_all = np.ones((len(F), 1))  # nothing feasible: the violation joins the objectives
+    assert sorted(pareto.non_dominated(F, g_all)) == list(range(11))
+    g_all[11, 0] = 0.5  # a dominated row that violates less is a trade-off: kept
+    assert sorted(pareto.non_dominated(F, g_all)) == list(range(12))
     assert pareto.knee(front[:, :2]) == 5
     chosen = pareto.select(front, ["response_time_s", "peak_flow_t_per_h",
                                    "flow_error_t_per_h"], 6)

@@ -15,8 +15,9 @@ from hydronet.optimise.study import SCHEME_OBJECTIVE
 
 def non_dominated(F: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
     """Indices of the rows of ``F`` that no other row dominates. With constraint values
-    ``G`` (<= 0 when met), feasible rows dominate infeasible ones and infeasible rows are
-    ranked by their total violation (Deb's rules)."""
+    ``G`` (<= 0 when met) only feasible rows compete; when no row is feasible the total
+    violation joins the objectives, so the trade-off between meeting the constraints and
+    the objectives is kept rather than a single least-violating row."""
     F = np.asarray(F, float)
     n = len(F)
     if n == 0:
@@ -25,10 +26,10 @@ def non_dominated(F: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
         np.clip(np.asarray(G, float).reshape(n, -1), 0.0, None).sum(axis=1)
     feasible = violation <= 0.0
     if not feasible.any():
-        return np.flatnonzero(violation == violation.min())
+        F, feasible = np.column_stack([F, violation]), np.ones(n, bool)
     keep = []
+    others = F[feasible]
     for i in np.flatnonzero(feasible):
-        others = F[feasible]
         dominated = np.any(np.all(others <= F[i], axis=1) & np.any(others < F[i], axis=1))
         if not dominated:
             keep.append(i)

@@ -87,7 +87,7 @@ def spec(study: Study, location: str, design: dict, scenario) -> dict:
 def network_for(spec: dict):
     """A copy of the cached network with the design's card on the location and the
     scenario's reservoir heads (its wntr model is copied only when heads change)."""
-    from hydronet.network.catalogue import catalogue
+    from hydronet.network.catalogue import catalogue, set_to_setting
 
     base = load_network(spec["network"], spec["wave_speed"])
     link = spec["location"]
@@ -95,7 +95,11 @@ def network_for(spec: dict):
     current = base.cards.get(link)
     card = current if current is not None and current.id == spec["card"] else \
         catalogue()[spec["card"]]
-    card = card.with_overrides({**spec["card_overrides"], **spec["overrides"]}, where)
+    overrides = {**spec["card_overrides"], **spec["overrides"]}
+    card = card.with_overrides(overrides, where)
+    if card.model == "pilot_prv" and base.valves.at[link, "valve_type"] == "PRV" and \
+            "pilot_spring_preload_m" not in overrides:  # the fitter sets it to the setting
+        card = set_to_setting(card, float(base.valves.at[link, "setting"]), link, where)
     cards = dict(base.cards)
     cards[link] = card
     net = dataclasses.replace(base, cards=cards)
