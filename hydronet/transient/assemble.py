@@ -25,9 +25,11 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
+from hydronet.elements import cavity as cavity_law
 from hydronet.elements import pilot_valve as pilot_law
 from hydronet.elements import pipe as pipe_law
 from hydronet.elements import pump as pump_law
+from hydronet.elements import unsteady_friction as uf_law
 from hydronet.elements import valve as valve_law
 from hydronet.elements import valve_family
 from hydronet.errors import InputError, ModelError
@@ -35,10 +37,12 @@ from hydronet.network.model import Network
 from hydronet.steady import SteadyState
 from hydronet.transient import kernels as K
 from hydronet.transient.grid import Grid
+from hydronet.units import G
 
 VELOCITY_FLOOR = 1e-5  # m/s; slower steady flow gives no usable friction estimate
 DEMAND_MODELS = ("fixed", "orifice")
-FRICTION_MODELS = ("quasi-steady", "none")
+FRICTION_MODELS = ("quasi-steady", "none", *uf_law.MODELS)
+CAVITATION_MODELS = (None, *cavity_law.MODELS)
 
 
 @dataclass
@@ -64,8 +68,10 @@ class Model:
 
 def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "fixed",
              pump_check_valves: bool = True, inline_valves: frozenset[str] = frozenset(),
-             started_pumps: frozenset[str] = frozenset(), friction: str = "quasi-steady"
-             ) -> Model:
+             started_pumps: frozenset[str] = frozenset(), friction: str = "quasi-steady",
+             cavitation: str | None = None, temperature: float = cavity_law.DEFAULT_TEMPERATURE,
+             gas_fraction: float = cavity_law.DEFAULT_GAS_FRACTION,
+             psi: float = cavity_law.DEFAULT_PSI, duration: float = 20.0) -> Model:
     """Build the kernel arrays for ``net``; the caller then fills in the schedules.
 
     ``inline_valves`` names pipes that get a fully open, loss-free valve at their end (on a
@@ -75,9 +81,13 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     ``started_pumps``; then it is a stopped pump behind its check valve. ``friction='none'``
     drops pipe friction (for validation against frictionless analytic answers); the
     initial state is then at rest only where EPANET's head losses are negligible.
+    ``friction`` 'brunone', 'zielke' or 'vardy-brown' add unsteady friction to the
+    quasi-steady one; ``cavitation`` 'dvcm' or 'dgcm' a cavity model at every point and
+    junction, with the vapour pressure at ``temperature`` [°C] and (DGCM) the free-gas void
+    fraction ``gas_fraction`` at atmospheric pressure; ``psi`` weights the cavities' new
+    growth rate; ``duration`` [s] bounds the weighting functions' fitted range.
     """
-    if friction not in FRICTION_MODELS:
-        raise InputError(f"friction must be one of {FRICTION_MODELS}, got {friction!r}")
+    check_models(friction, cavitation, temperature, gas_fraction, psi)
     if demand_model not in DEMAND_MODELS:
         raise InputError(f"demand model must be one of {DEMAND_MODELS}, got {demand_model!r}")
     headloss_model = net.wn.options.hydraulic.headloss
@@ -311,6 +321,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         pilot_side=np.array(dev.pilot_side).reshape(-1, 2), n_qx=np.zeros(n_nodes),
     )
     arrays["c_size"] = np.int64(c_size)
+    arrays.update(_extended_arrays(net, grid, open_pipes, flows, arrays, friction, cavitation,
+                                   temperature, gas_fraction, psi, duration))
     model = Model(node_ids=node_ids, pipe_ids=open_pipes, device_ids=dev.ids,
                   device_links=dev.links, arrays=arrays, pipe_nodes=pipe_nodes,
                   dropped_pipes=dropped, demand_correction=correction,
@@ -320,6 +332,125 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     model.device_index = {d: i for i, d in enumerate(dev.ids)}
     model.pipe_index = {p: i for i, p in enumerate(open_pipes)}
     return model
+
+
+def check_models(friction: str, cavitation: str | None, temperature: float,
+                 gas_fraction: float, psi: float) -> None:
+    """Raise InputError naming the option if a friction or cavity setting is not usable."""
+    if friction not in FRICTION_MODELS:
+        raise InputError(f"friction must be one of {FRICTION_MODELS}, got {friction!r}")
+    if cavitation not in CAVITATION_MODELS:
+        raise InputError(f"cavitation must be one of {CAVITATION_MODELS}, got {cavitation!r}")
+    cavity_law.vapour_pressure(temperature)  # checks the temperature
+    try:
+        psi, gas_fraction = float(psi), float(gas_fraction)
+    except (TypeError, ValueError):
+        raise InputError(f"cavity_psi and gas_fraction must be numbers, got {psi!r}, "
+                         f"{gas_fraction!r}") from None
+    if not 0.5 <= psi <= 1.0:
+        raise InputError(f"cavity_psi must be within [0.5, 1], got {psi!r}")
+    if not 0.0 < gas_fraction < 0.01:
+        raise InputError(f"gas_fraction must be a small positive void fraction (< 0.01), "
+                         f"got {gas_fraction!r}")
+
+
+def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: dict,
+                     friction: str, cavitation: str | None, temperature: float,
+                     gas_fraction: float, psi: float, duration: float) -> dict:
+    """The packed arrays of the unsteady friction and cavity models (see kernels.py);
+    (1, ·) placeholders for the models not used."""
+    fmode = {"brunone": K.BRUNONE, "zielke": K.WEIGHTING,
+             "vardy-brown": K.WEIGHTING}.get(friction, K.QUASI_STEADY)
+    cmode = {"dvcm": K.DVCM, "dgcm": K.DGCM}.get(cavitation, K.NO_CAVITY)
+    hv_gauge = cavity_law.vapour_gauge_head(temperature)
+    off = arrays["p_off"]
+    n_pts = int(off[-1])
+    n_nodes = arrays["n_type"].shape[0]
+    dt = grid.dt
+    npipe = len(pipes)
+    diameter = net.pipes["diameter"].reindex(pipes).to_numpy(dtype=float)
+    area = np.pi * diameter**2 / 4.0
+    dx = grid.wave_speed.reindex(pipes).to_numpy() * dt
+    reynolds = np.array([abs(float(flows[p])) for p in pipes]) / area * diameter / \
+        pipe_law.KINEMATIC_VISCOSITY
+    p_uf = np.zeros((max(npipe, 1), 3))
+    n_terms = 1
+    terms = []
+    if fmode != K.QUASI_STEADY and friction != "none":
+        # laminar pipes: the steady part of an unsteady model is Poiseuille's linear law
+        # (the steady state's loss where it flows; Zielke's model assumes it)
+        for i in np.flatnonzero(reynolds < pipe_law.LAMINAR_REYNOLDS):
+            q0 = abs(float(flows[pipes[i]]))
+            poiseuille = 32.0 * pipe_law.KINEMATIC_VISCOSITY * dx[i] / (
+                G * diameter[i] ** 2 * area[i])
+            p_uf[i, 2] = arrays["p_R"][i] * q0 if q0 / area[i] > VELOCITY_FLOOR else poiseuille
+            arrays["p_R"][i] = 0.0
+    if fmode == K.BRUNONE:  # the centred term makes the characteristics' slope B'
+        p_uf[:npipe, 0] = [uf_law.vardy_shear_decay(re) for re in reynolds]
+        arrays["p_iB"][:] = 1.0 / uf_law.brunone_slope(arrays["p_B"], p_uf[:npipe, 0])
+        n_S = np.zeros(n_nodes)
+        np.add.at(n_S, arrays["p_nu"], arrays["p_iB"])
+        np.add.at(n_S, arrays["p_nd"], arrays["p_iB"])
+        arrays["n_S"][:] = n_S
+    elif fmode == K.WEIGHTING:
+        terms = [uf_law.weighting_terms(friction, diameter[i], reynolds[i], dt, duration)
+                 for i in range(npipe)]
+        n_terms = max(len(e) for e, _ in terms) if terms else 1
+        p_uf[:npipe, 1] = [uf_law.weighting_gain(diameter[i], dx[i]) for i in range(npipe)]
+    w_e = np.zeros((max(npipe, 1), n_terms))
+    w_g = np.zeros((max(npipe, 1), n_terms))
+    for i, (e, g) in enumerate(terms):
+        w_e[i, :len(e)] = e
+        w_g[i, :len(g)] = g
+    w_y = np.zeros((n_pts if fmode == K.WEIGHTING else 1, n_terms))
+    w_yu = np.zeros((n_pts if fmode == K.WEIGHTING and cmode else 1, n_terms))
+    pt = np.zeros((n_pts if cmode else 1, 8))
+    nv = np.zeros((n_nodes if cmode else 1, 7))
+    if cmode:
+        z = arrays["n_z"]
+        reservoir = arrays["n_type"] == K.RESERVOIR
+        for i in range(npipe):
+            n = off[i + 1] - off[i] - 1
+            zs, ze = _pipe_end_elevations(z, reservoir, arrays["p_nu"][i], arrays["p_nd"][i])
+            pts = slice(off[i], off[i + 1])
+            pt[pts, K.CV_HV] = zs + (ze - zs) * np.arange(n + 1) / n + hv_gauge
+            c3 = cavity_law.gas_constant(gas_fraction, area[i] * dx[i], temperature)
+            pt[pts, K.CV_C3] = c3
+            pt[pts, K.CV_QU] = arrays["Q"][pts]
+            pt[pts, K.CV_QUO] = arrays["Q"][pts]
+            np.add.at(nv[:, K.NV_C3], [arrays["p_nu"][i], arrays["p_nd"][i]], 0.5 * c3)
+        junction = arrays["n_type"] == K.JUNCTION
+        nv[:, K.NV_HV] = np.where(junction, z + hv_gauge, -np.inf)
+        if cmode == K.DGCM:  # free gas at its initial pressure; "at vapour": 10 × ∀(p_ref)
+            y_ref = cavity_law.gas_constant(1.0, 1.0, temperature)
+            pt[:, K.CV_VOL] = pt[:, K.CV_C3] / np.maximum(arrays["H"] - pt[:, K.CV_HV], 1e-3)
+            pt[:, K.CV_VT] = cavity_law.VAPOUR_TIME_RATIO * pt[:, K.CV_C3] / y_ref
+            h0 = arrays["n_H"]
+            nv[:, K.NV_VOL] = np.where(junction, nv[:, K.NV_C3] / np.maximum(
+                h0 - np.where(junction, nv[:, K.NV_HV], 0.0), 1e-3), 0.0)
+            nv[:, K.NV_VT] = cavity_law.VAPOUR_TIME_RATIO * nv[:, K.NV_C3] / y_ref
+        pt[:, K.CV_MAX] = pt[:, K.CV_VOL]
+        nv[:, K.NV_MAX] = nv[:, K.NV_VOL]
+    return dict(x_mode=np.array([fmode, cmode], np.int64), x_par=np.array([float(psi)]),
+                p_uf=p_uf, w_e=w_e, w_g=w_g, w_y=w_y, w_yu=w_yu, pt=pt,
+                pt_t=np.zeros(pt.shape[0], np.int64), nv=nv,
+                nv_t=np.zeros(nv.shape[0], np.int64),
+                vapour_gauge_head=np.float64(hv_gauge))
+
+
+def _pipe_end_elevations(z: np.ndarray, reservoir: np.ndarray, start: int, end: int
+                         ) -> tuple[float, float]:
+    """Elevations [m] of a pipe's ends for its vapour head. EPANET gives a reservoir only
+    a head, so a reservoir end takes the other end's elevation (a pipe between two
+    reservoirs the lower head)."""
+    zs, ze = float(z[start]), float(z[end])
+    if reservoir[start] and reservoir[end]:
+        return min(zs, ze), min(zs, ze)
+    if reservoir[start]:
+        return ze, ze
+    if reservoir[end]:
+        return zs, zs
+    return zs, ze
 
 
 def _pipe_closed(net: Network, state: SteadyState, pid: str) -> bool:

@@ -25,8 +25,10 @@ import numpy as np
 from numba import njit
 
 from hydronet.elements import pilot_valve as pilot
+from hydronet.elements.cavity import dgcm_junction, dgcm_section, dvcm_section
 from hydronet.elements.junction import junction_head, orifice, tank_head
 from hydronet.elements.pump import pump_head, pump_torque
+from hydronet.elements.unsteady_friction import brunone_loss
 from hydronet.elements.valve import head_loss, resistance
 
 JUNCTION, RESERVOIR, TANK, INACTIVE = 0, 1, 2, 3
@@ -34,6 +36,12 @@ VALVE, PUMP, CHECK, PILOT = 0, 1, 2, 3
 OK, BAD_HEAD, NO_CONVERGENCE = 0, 1, 2
 HEAD_LIMIT = 1.0e5  # m; a head beyond this means the run went unstable
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}  # no nnan/ninf: NaN checks must work
+# unsteady friction and cavity models (see the end of this module)
+QUASI_STEADY, BRUNONE, WEIGHTING = 0, 1, 2
+NO_CAVITY, DVCM, DGCM = 0, 1, 2
+CV_HV, CV_C3, CV_QU, CV_VOL, CV_RATE, CV_MAX, CV_VT, CV_QUO = 0, 1, 2, 3, 4, 5, 6, 7
+NV_HV, NV_C3, NV_VOL, NV_RATE, NV_MAX, NV_FIX, NV_VT = 0, 1, 2, 3, 4, 5, 6
+GAS_HEAD_FLOOR = 1.0e-9  # m; a Newton iterate this close to the vapour head is held there
 
 
 @njit(cache=True)
@@ -129,11 +137,15 @@ def pipe_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin):
 def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_area, n_out,
                   d_type, d_lu, d_ld, d_k, d_cv, d_cvs, d_Q, d_QR, d_HR, d_alpha, d_beta,
                   d_tripped, d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime, d_cstart,
-                  d_kfull, d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f):
+                  d_kfull, d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f,
+                  cmode, psi, nv):
     """Newton solve of one cluster of nodes joined by devices; writes heads, flows, speeds.
 
     Unknowns: the head of every cluster node, then every device's flow, then every
     device's speed ratio (a trivial identity for non-pumps). Returns True on convergence.
+    With a cavity model (``cmode``): a junction pinned at vapour (DVCM, nv[g, NV_FIX]) is
+    held at its vapour head; a DGCM junction's free gas adds (C3/(H - H_v) - E)/(ψ dt) to
+    its continuity.
     """
     n0 = c_noff[c]
     nn = c_noff[c + 1] - n0
@@ -163,10 +175,19 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                 elif kind == TANK:
                     f[i] = n_Cn[g] - n_S[g] * h - n_area[g] * (h - n_H[g]) / dt - n_qx[g]
                     a[i, i] = -n_S[g] - n_area[g] / dt
+                elif cmode == DVCM and nv[g, NV_FIX] > 0.0:
+                    f[i] = h - nv[g, NV_HV]
+                    a[i, i] = 1.0
                 else:
                     qo, dqo = orifice(h - n_z[g], n_ko[g])
                     f[i] = n_Cn[g] - n_S[g] * h - n_qd[g] - qo - n_qx[g]
                     a[i, i] = -n_S[g] - dqo
+                    if cmode == DGCM:
+                        y = max(h - nv[g, NV_HV], GAS_HEAD_FLOOR)
+                        pdt = psi * dt
+                        e = nv[g, NV_VOL] + dt * (1.0 - psi) * nv[g, NV_RATE]
+                        f[i] += (nv[g, NV_C3] / y - e) / pdt
+                        a[i, i] -= nv[g, NV_C3] / (y * y * pdt)
             for j in range(nd):
                 d = c_devs[d0 + j]
                 iu = d_lu[d]
@@ -175,10 +196,12 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                 ra = nn + nd + j
                 q = x[rq]
                 al = x[ra]
-                if n_type[c_nodes[n0 + iu]] != RESERVOIR:
+                if n_type[c_nodes[n0 + iu]] != RESERVOIR and not (
+                        cmode == DVCM and nv[c_nodes[n0 + iu], NV_FIX] > 0.0):
                     f[iu] -= q
                     a[iu, rq] -= 1.0
-                if n_type[c_nodes[n0 + idn]] != RESERVOIR:
+                if n_type[c_nodes[n0 + idn]] != RESERVOIR and not (
+                        cmode == DVCM and nv[c_nodes[n0 + idn], NV_FIX] > 0.0):
                     f[idn] += q
                     a[idn, rq] += 1.0
                 closed = d_cv[d] == 1 and d_cvs[d] == 0
@@ -223,6 +246,11 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
             done = True
             for i in range(n):
                 x[i] += f[i]
+                if cmode == DGCM and i < nn:  # free gas: stay above the vapour head
+                    hv = nv[c_nodes[n0 + i], NV_HV]
+                    if x[i] - hv < GAS_HEAD_FLOOR:
+                        x[i] = hv + 0.5 * max(x[i] - f[i] - hv, 2.0 * GAS_HEAD_FLOOR)
+                        f[i] = 1.0  # not converged yet
                 if i < nn:
                     tol = 1e-10
                 elif i < nn + nd:
@@ -291,12 +319,15 @@ def advance(step0, n_steps, dt,
             c_noff, c_nodes, c_doff, c_devs, c_size,
             s_off, s_t, s_v,
             rec_every, rec_nodes, rec_pipes, rec_devs, rec_H, rec_Qs, rec_Qe, rec_Qd, rec_A,
-            rec_out, rec_pilot, err):
+            rec_out, rec_pilot, err,
+            x_mode, x_par, p_uf, w_e, w_g, w_y, w_yu, pt, pt_t, nv, nv_t, rec_cav):
     """Advance the whole network ``n_steps`` steps from step index ``step0``.
 
     State arrays are updated in place; on return the current state is in H, Q (the
     scratch buffers Hn, Qn are swapped internally). ``err`` receives (code, step,
-    element index); the return value is the code.
+    element index); the return value is the code. ``x_mode`` ... ``rec_cav`` carry the
+    unsteady friction and cavity models (packed arrays described at the end of this
+    module); with x_mode = (0, 0) they are not touched.
     """
     n_nodes = n_type.shape[0]
     n_dev = d_type.shape[0]
@@ -307,6 +338,11 @@ def advance(step0, n_steps, dt,
     f = np.zeros(c_size)
     Ha, Qa, Hb, Qb = H, Q, Hn, Qn
     flipped = False
+    fmode = x_mode[0]
+    cmode = x_mode[1]
+    psi = x_par[0]
+    h_save = np.zeros(c_size)
+    al_save = np.zeros(c_size)
     for step in range(step0, step0 + n_steps):
         t = (step + 1) * dt
         # time-dependent inputs
@@ -351,21 +387,27 @@ def advance(step0, n_steps, dt,
                 n_qx[d_nu[d]] += pilot_side[d_pilot[d], 0]
                 n_qx[d_nd[d]] -= pilot_side[d_pilot[d], 1]
         # 1. boundary characteristics of every pipe
-        for p in range(n_pipes):
-            ib = p_iB[p]
-            r = p_R[p]
-            k0 = p_off[p]
-            kn = p_off[p + 1] - 1
-            q = Qa[k0 + 1]
-            cm = q - Ha[k0 + 1] * ib - r * ib * q * abs(q)
-            q = Qa[kn - 1]
-            cp = q + Ha[kn - 1] * ib - r * ib * q * abs(q)
-            p_CM[p] = cm
-            p_CP[p] = cp
-            n_Cn[p_nu[p]] -= cm
-            n_Cn[p_nd[p]] += cp
-        # 2. interior points
-        pipe_interiors(p_off, p_B, p_iB, p_R, Ha, Qa, Hb, Qb, Hmax, Hmin)
+        if fmode == QUASI_STEADY and cmode == NO_CAVITY:
+            for p in range(n_pipes):
+                ib = p_iB[p]
+                r = p_R[p]
+                k0 = p_off[p]
+                kn = p_off[p + 1] - 1
+                q = Qa[k0 + 1]
+                cm = q - Ha[k0 + 1] * ib - r * ib * q * abs(q)
+                q = Qa[kn - 1]
+                cp = q + Ha[kn - 1] * ib - r * ib * q * abs(q)
+                p_CM[p] = cm
+                p_CP[p] = cp
+                n_Cn[p_nu[p]] -= cm
+                n_Cn[p_nd[p]] += cp
+            # 2. interior points
+            pipe_interiors(p_off, p_B, p_iB, p_R, Ha, Qa, Hb, Qb, Hmax, Hmin)
+        else:
+            boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, p_CM,
+                                       p_CP, n_Cn, Ha, Qa, Qb, p_uf, w_y, w_yu, pt)
+            pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, Ha, Qa, Hb, Qb,
+                             Hmax, Hmin, p_uf, w_y, w_yu, pt, pt_t)
         # 3. nodes
         for i in range(n_nodes):
             if n_cluster[i] >= 0:
@@ -380,12 +422,43 @@ def advance(step0, n_steps, dt,
                 n_H[i] = n_Hres[i]
             elif kind == TANK:
                 n_H[i] = tank_head(n_H[i], n_Cn[i], n_S[i], n_area[i], dt)
+        if cmode != NO_CAVITY:
+            cavity_junctions(cmode, psi, dt, n_type, n_cluster, n_S, n_z, n_qd, n_ko, n_H,
+                             n_Cn, n_out, nv)
         for c in range(n_clusters):
+            if cmode == DVCM:  # a cluster may be solved again: keep its previous state
+                for i in range(c_noff[c + 1] - c_noff[c]):
+                    h_save[i] = n_H[c_nodes[c_noff[c] + i]]
+                for j in range(c_doff[c + 1] - c_doff[c]):
+                    al_save[j] = d_alpha[c_devs[c_doff[c] + j]]
             ok = solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres,
                                n_area, n_out, d_type, d_lu, d_ld, d_k, d_cv, d_cvs, d_Q,
                                d_QR, d_HR, d_alpha, d_beta, d_tripped, d_alpha_set,
                                d_kspeed, d_tab, wh, wb, d_ctime, d_cstart, d_kfull,
-                               d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f)
+                               d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f,
+                               cmode, psi, nv)
+            if ok and cmode != NO_CAVITY:
+                for _pass in range(2 * (c_noff[c + 1] - c_noff[c]) + 2):
+                    if cmode == DGCM or not cavity_cluster(
+                            c, cmode, psi, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_qx,
+                            d_Q, d_nu, d_nd, c_noff, c_nodes, c_doff, c_devs, nv, False):
+                        break
+                    for i in range(c_noff[c + 1] - c_noff[c]):
+                        n_H[c_nodes[c_noff[c] + i]] = h_save[i]
+                    for j in range(c_doff[c + 1] - c_doff[c]):
+                        d_alpha[c_devs[c_doff[c] + j]] = al_save[j]
+                    ok = solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn,
+                                       n_Hres, n_area, n_out, d_type, d_lu, d_ld, d_k, d_cv,
+                                       d_cvs, d_Q, d_QR, d_HR, d_alpha, d_beta, d_tripped,
+                                       d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime,
+                                       d_cstart, d_kfull, d_koff, n_qx, c_noff, c_nodes,
+                                       c_doff, c_devs, a, x, f, cmode, psi, nv)
+                    if not ok:
+                        break
+                if ok:
+                    cavity_cluster(c, cmode, psi, dt, n_type, n_S, n_z, n_qd, n_ko, n_H,
+                                   n_Cn, n_qx, d_Q, d_nu, d_nd, c_noff, c_nodes, c_doff,
+                                   c_devs, nv, True)
             if not ok:
                 err[0] = NO_CONVERGENCE
                 err[1] = step
@@ -413,6 +486,8 @@ def advance(step0, n_steps, dt,
             if h < e_min[i]:
                 e_min[i] = h
                 e_tmin[i] = step + 1
+        if cmode != NO_CAVITY:
+            cavity_node_tally(n_type, nv, nv_t)
         # 4. pipe ends
         for p in range(n_pipes):
             k0 = p_off[p]
@@ -428,6 +503,18 @@ def advance(step0, n_steps, dt,
             Qb[kn] = p_CP[p] - h * ib
             Hmax[kn] = max(Hmax[kn], h)
             Hmin[kn] = min(Hmin[kn], h)
+            if cmode != NO_CAVITY:
+                pt[k0, CV_QUO] = pt[k0, CV_QU]
+                pt[kn, CV_QUO] = pt[kn, CV_QU]
+                pt[k0, CV_QU] = Qb[k0]
+                pt[kn, CV_QU] = Qb[kn]
+                # the end points mirror their node's cavity (read by Brunone's model)
+                pt[k0, CV_VOL] = nv[p_nu[p], NV_VOL]
+                pt[k0, CV_VT] = nv[p_nu[p], NV_VT]
+                pt[kn, CV_VOL] = nv[p_nd[p], NV_VOL]
+                pt[kn, CV_VT] = nv[p_nd[p], NV_VT]
+        if fmode == WEIGHTING:
+            weighting_update(cmode, p_off, Qb, Qa, w_e, w_g, w_y, w_yu, pt)
         # 5. recording
         if (step + 1) % rec_every == 0:
             row = (step + 1) // rec_every
@@ -449,10 +536,262 @@ def advance(step0, n_steps, dt,
                     rec_pilot[row, j, c] = pilot_z[j, c]
                 rec_pilot[row, j, 6] = pilot_side[j, 0]
                 rec_pilot[row, j, 7] = pilot_side[j, 1]
+            if cmode != NO_CAVITY:
+                for j in range(rec_nodes.shape[0]):
+                    rec_cav[row, j] = nv[rec_nodes[j], NV_VOL]
         Ha, Hb = Hb, Ha
         Qa, Qb = Qb, Qa
         flipped = not flipped
     if flipped:
+        previous = Qb.copy() if fmode == BRUNONE else Qb[:0]
         H[:] = Ha
         Q[:] = Qa
+        if fmode == BRUNONE:  # ∂Q/∂t of the next block needs the previous step's flows
+            Qn[:] = previous
     return OK
+
+
+# ---------------------------------------------------------------- unsteady friction, cavities
+#
+# Used only when a run selects an unsteady friction model or a cavity model (x_mode); the
+# quasi-steady path above is untouched. Packed arrays:
+#   x_mode  int64[2]     friction model (QUASI_STEADY, BRUNONE, WEIGHTING), cavity model
+#   x_par   float64[1]   ψ, the weight of the new cavity growth rate
+#   p_uf    (pipes, 3)   Brunone's k; the weighting gain c [s/m²] (U = c Σ y_j); the linear
+#                        (laminar) steady resistance per segment [s/m²], beside R Q|Q|
+#   w_e, w_g (pipes, J)  recursive decay and gain of each weighting-function term
+#   w_y     (points, J)  the terms' state y_j [m³/s] (of the downstream-side flow)
+#   w_yu    (points, J)  the same of a cavitating point's upstream-side flow
+#   pt      (points, 8)  per point: vapour head, C3, upstream-side flow Q_u, cavity volume,
+#                        its growth rate, largest volume, volume counted as "at vapour",
+#                        Q_u of the previous step
+#   nv      (nodes, 7)   per node: vapour head, C3, volume, rate, largest volume, pinned at
+#                        vapour (DVCM), volume counted as "at vapour"
+#   pt_t, nv_t           steps each point / node spent at vapour
+# Unused arrays are (1, ·) placeholders.
+
+
+
+@njit(cache=True)
+def _weighting_loss(p_uf, p, w_y, k):
+    """U [m] of the weighting-function model along a characteristic from point ``k``."""
+    s = 0.0
+    for j in range(w_y.shape[1]):
+        s += w_y[k, j]
+    return p_uf[p, 1] * s
+
+
+@njit(cache=True)
+def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, p_CM, p_CP,
+                               n_Cn, Ha, Qa, Qo, p_uf, w_y, w_yu, pt):
+    """Step 1 of :func:`advance` with unsteady friction and/or cavities: each pipe's C- at
+    its start and C+ at its end (the upstream-side flow of a cavitating neighbour). With
+    Brunone's model ``p_iB`` is 1/B' (see :func:`pipe_interiors_x`) and the gradient at
+    the end point is taken at the previous step, one segment in."""
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        ib = p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        k0 = p_off[p]
+        kn = p_off[p + 1] - 1
+        q = Qa[k0 + 1] if cmode == NO_CAVITY else pt[k0 + 1, CV_QU]
+        big_cm = Ha[k0 + 1] - b * q + (r * abs(q) + rl) * q
+        if fmode == WEIGHTING:
+            big_cm += _weighting_loss(p_uf, p, w_y if cmode == NO_CAVITY else w_yu, k0 + 1)
+        elif fmode == BRUNONE:
+            j = min(k0 + 2, kn)
+            dqx = (Qo[j] - Qo[k0]) / (j - k0)
+            if cmode != NO_CAVITY and pt[k0, CV_VOL] > pt[k0, CV_VT]:
+                dqx = 0.0  # the node holds a cavity (see pipe_interiors_x)
+            big_cm += brunone_loss(p_uf[p, 0], b, Qa[k0 + 1], dqx, Qo[k0])
+        q = Qa[kn - 1]
+        big_cp = Ha[kn - 1] + b * q - (r * abs(q) + rl) * q
+        if fmode == WEIGHTING:
+            big_cp -= _weighting_loss(p_uf, p, w_y, kn - 1)
+        elif fmode == BRUNONE:
+            j = max(kn - 2, k0)
+            dqx = (Qo[kn] - Qo[j]) / (kn - j)
+            if cmode != NO_CAVITY and pt[kn, CV_VOL] > pt[kn, CV_VT]:
+                dqx = 0.0
+            big_cp -= brunone_loss(p_uf[p, 0], b, Qa[kn - 1], dqx, Qo[kn])
+        cm = -big_cm * ib
+        cp = big_cp * ib
+        p_CM[p] = cm
+        p_CP[p] = cp
+        n_Cn[p_nu[p]] -= cm
+        n_Cn[p_nd[p]] += cp
+
+
+@njit(cache=True)
+def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
+                     p_uf, w_y, w_yu, pt, pt_t):
+    """Interior points with unsteady friction and/or a cavity model at every point.
+
+    ``Qn`` holds the flows of the previous step on entry (the engine's double buffer) and
+    the new flows on return; Q is the downstream-side flow of a cavitating point,
+    ``pt[:, CV_QU]`` its upstream-side flow. Weighting models act at the characteristics'
+    feet. Brunone's model is centred on the new point P so that it couples no values of
+    the two interleaved meshes of the Courant-1 grid (an odd-even sawtooth otherwise):
+    ΔQ_t = (Q_P - Q_P,old)/2 over 2 dt, ΔQ_x = (Q_B - Q_A)/2 across P, which makes both
+    characteristics' slope B' = B (1 + k/2) = 1/p_iB."""
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        for k in range(lo, hi):
+            qa = Q[k - 1]
+            qo_d = Qn[k]
+            if cmode == NO_CAVITY:
+                qb = Q[k + 1]
+                qo_u = qo_d
+            else:
+                qb = pt[k + 1, CV_QU]
+                qo_u = pt[k, CV_QUO]
+                pt[k, CV_QUO] = pt[k, CV_QU]
+            cp = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
+            cm = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
+            if fmode == BRUNONE:
+                kk = p_uf[p, 0]
+                # no gradient term at or beside a cavity: there Q_B - Q_A is largely the
+                # cavity's growth, not a velocity gradient of the liquid
+                dqx = 0.5 * (qb - qa)
+                if cmode != NO_CAVITY and (pt[k, CV_VOL] > pt[k, CV_VT] or pt[k - 1, CV_VOL] >
+                                           pt[k - 1, CV_VT] or pt[k + 1, CV_VOL] >
+                                           pt[k + 1, CV_VT]):
+                    dqx = 0.0
+                cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u)
+                cm += brunone_loss(kk, b, qa + qb, dqx, qo_d)
+            elif fmode == WEIGHTING:
+                cp -= _weighting_loss(p_uf, p, w_y, k - 1)
+                cm += _weighting_loss(p_uf, p, w_y if cmode == NO_CAVITY else w_yu, k + 1)
+            if cmode == NO_CAVITY:
+                hp = 0.5 * (cp + cm)
+                qp = 0.5 * (cp - cm) / bb
+            else:
+                if cmode == DVCM:
+                    hp, qu, qp, vol, rate = dvcm_section(cp, cm, bb, pt[k, CV_HV],
+                                                         pt[k, CV_VOL], pt[k, CV_RATE], psi,
+                                                         dt)
+                else:
+                    hp, qu, qp, vol, rate = dgcm_section(cp, cm, bb, pt[k, CV_HV],
+                                                         pt[k, CV_C3], pt[k, CV_VOL],
+                                                         pt[k, CV_RATE], psi, dt)
+                pt[k, CV_QU] = qu
+                pt[k, CV_VOL] = vol
+                pt[k, CV_RATE] = rate
+                if vol > pt[k, CV_MAX]:
+                    pt[k, CV_MAX] = vol
+                if vol > pt[k, CV_VT]:
+                    pt_t[k] += 1
+            Hn[k] = hp
+            Qn[k] = qp
+            if hp > Hmax[k]:
+                Hmax[k] = hp
+            if hp < Hmin[k]:
+                Hmin[k] = hp
+
+
+@njit(cache=True)
+def weighting_update(cmode, p_off, Qnew, Qold, w_e, w_g, w_y, w_yu, pt):
+    """Advance every point's weighting-function terms by the step's flow change (with a
+    cavity model also those of the upstream-side flow)."""
+    for p in range(p_off.shape[0] - 1):
+        for k in range(p_off[p], p_off[p + 1]):
+            dq = Qnew[k] - Qold[k]
+            for j in range(w_y.shape[1]):
+                w_y[k, j] = w_e[p, j] * w_y[k, j] + w_g[p, j] * dq
+            if cmode != NO_CAVITY:
+                dq = pt[k, CV_QU] - pt[k, CV_QUO]
+                for j in range(w_y.shape[1]):
+                    w_yu[k, j] = w_e[p, j] * w_yu[k, j] + w_g[p, j] * dq
+
+
+@njit(cache=True)
+def cavity_junctions(cmode, psi, dt, n_type, n_cluster, n_S, n_z, n_qd, n_ko, n_H, n_Cn,
+                     n_out, nv):
+    """Cavities at junctions joined only by pipes (their liquid head already in n_H)."""
+    for i in range(n_type.shape[0]):
+        if n_cluster[i] >= 0 or n_type[i] != JUNCTION:
+            continue
+        hv = nv[i, NV_HV]
+        if cmode == DVCM:
+            if nv[i, NV_VOL] > 0.0 or n_H[i] < hv:
+                qo, _ = orifice(hv - n_z[i], n_ko[i])
+                r_in = n_Cn[i] - n_S[i] * hv - n_qd[i] - qo
+                new = nv[i, NV_VOL] + dt * (psi * (-r_in) + (1.0 - psi) * nv[i, NV_RATE])
+                if new > 0.0:
+                    n_H[i] = hv
+                    n_out[i] = n_qd[i] + qo
+                    nv[i, NV_VOL] = new
+                    nv[i, NV_RATE] = -r_in
+                else:
+                    n_H[i] = max(n_H[i], hv)
+                    nv[i, NV_VOL] = 0.0
+                    nv[i, NV_RATE] = 0.0
+        else:
+            h, vg, rate = dgcm_junction(n_Cn[i], n_S[i], n_qd[i], n_ko[i], n_z[i], hv,
+                                        nv[i, NV_C3], nv[i, NV_VOL], nv[i, NV_RATE], psi, dt,
+                                        n_H[i])
+            n_H[i] = h
+            qo, _ = orifice(h - n_z[i], n_ko[i])
+            n_out[i] = n_qd[i] + qo
+            nv[i, NV_VOL] = vg
+            nv[i, NV_RATE] = rate
+
+
+@njit(cache=True)
+def cavity_cluster(c, cmode, psi, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_qx, d_Q,
+                   d_nu, d_nd, c_noff, c_nodes, c_doff, c_devs, nv, commit):
+    """After a cluster solve: DVCM pins junctions that fell below vapour and releases
+    collapsed cavities (returns True if any changed: solve again); with ``commit`` and no
+    change the cavities' volumes are stored. DGCM stores each junction's gas volume."""
+    changed = False
+    for i in range(c_noff[c], c_noff[c + 1]):
+        g = c_nodes[i]
+        if n_type[g] != JUNCTION:
+            continue
+        hv = nv[g, NV_HV]
+        if cmode == DGCM:
+            y = max(n_H[g] - hv, GAS_HEAD_FLOOR)
+            e = nv[g, NV_VOL] + dt * (1.0 - psi) * nv[g, NV_RATE]
+            nv[g, NV_VOL] = nv[g, NV_C3] / y
+            nv[g, NV_RATE] = (nv[g, NV_VOL] - e) / (psi * dt)
+            continue
+        if nv[g, NV_FIX] > 0.0:
+            qo, _ = orifice(hv - n_z[g], n_ko[g])
+            r_in = n_Cn[g] - n_S[g] * hv - n_qd[g] - qo - n_qx[g]
+            for jj in range(c_doff[c], c_doff[c + 1]):
+                d = c_devs[jj]
+                if d_nu[d] == g:
+                    r_in -= d_Q[d]
+                if d_nd[d] == g:
+                    r_in += d_Q[d]
+            new = nv[g, NV_VOL] + dt * (psi * (-r_in) + (1.0 - psi) * nv[g, NV_RATE])
+            if new <= 0.0:
+                nv[g, NV_FIX] = 0.0
+                changed = True
+            elif commit:
+                nv[g, NV_VOL] = new
+                nv[g, NV_RATE] = -r_in
+        elif n_H[g] < hv:
+            nv[g, NV_FIX] = 1.0
+            changed = True
+        elif commit:
+            nv[g, NV_VOL] = 0.0
+            nv[g, NV_RATE] = 0.0
+    return changed
+
+
+@njit(cache=True)
+def cavity_node_tally(n_type, nv, nv_t):
+    """Largest cavity volume and steps at vapour of every node, after a step."""
+    for i in range(n_type.shape[0]):
+        v = nv[i, NV_VOL]
+        if v > nv[i, NV_MAX]:
+            nv[i, NV_MAX] = v
+        if v > nv[i, NV_VT]:
+            nv_t[i] += 1

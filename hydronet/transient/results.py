@@ -41,6 +41,12 @@ class Results:
     stats : dict           dt, n_points, n_steps, wall_s (run phase), setup_s,
                            point_steps_per_s, max_wave_speed_adjustment, ...
     settings : dict        network, duration, dt, events and options of the run
+    cavity : DataFrame     with a cavity model: time [s] x recorded node ids, cavity (DVCM)
+                           or free-gas (DGCM) volume [m³] at the node; empty without one.
+                           The envelopes then also give cavity_max [m³] and t_vapour [s],
+                           the time at vapour pressure (DGCM: while the gas volume exceeds
+                           ten times its volume at atmospheric pressure); pipe_envelope
+                           over each pipe's points, with x_cavity_max and x_t_vapour
     """
 
     head: pd.DataFrame
@@ -53,6 +59,7 @@ class Results:
     pipe_envelope: pd.DataFrame
     stats: dict
     settings: dict = field(default_factory=dict)
+    cavity: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     @classmethod
     def from_run(cls, sim, model, rec: dict, stats: dict) -> Results:
@@ -82,12 +89,22 @@ class Results:
         settings = dict(network=net.name, source=str(net.source) if net.source else None,
                         duration=sim.duration, dt=dt, record_every=sim.record_every,
                         demand_model=sim.demand_model, friction=sim.friction,
+                        cavitation=getattr(sim, "cavitation", None),
+                        temperature=getattr(sim, "temperature", None),
                         pump_check_valves=sim.pump_check_valves, events=sim.events,
                         grid=sim.grid.report())
+        cavitating = bool(getattr(sim, "cavitation", None))
+        cavity = pd.DataFrame(rec["cav"], index=times, columns=rec["node_ids"]) \
+            if cavitating else pd.DataFrame(index=times)
+        cavity.columns.name = "id"
+        envelope = _node_envelope(net, model, dt)
+        pipe_envelope = _pipe_envelope(net, model)
+        if cavitating:
+            _cavity_envelopes(net, model, dt, envelope, pipe_envelope)
         return cls(head=head, flow=flow, flow_end=flow_end, outflow=outflow,
-                   pump_speed=pump_speed, pilot=pilot,
-                   envelope=_node_envelope(net, model, dt),
-                   pipe_envelope=_pipe_envelope(net, model), stats=stats, settings=settings)
+                   pump_speed=pump_speed, pilot=pilot, envelope=envelope,
+                   pipe_envelope=pipe_envelope, stats=stats, settings=settings,
+                   cavity=cavity)
 
     def to_parquet(self, folder: str | Path) -> Path:
         """Write every table as Parquet and ``settings.json`` (settings + stats) to
@@ -107,7 +124,7 @@ class Results:
         tmp = Path(tempfile.mkdtemp(prefix=".hydronet-", dir=folder.parent))
         try:
             for name in ("head", "flow", "flow_end", "outflow", "pump_speed", "pilot",
-                         "envelope", "pipe_envelope"):
+                         "envelope", "pipe_envelope", "cavity"):
                 frame: pd.DataFrame = getattr(self, name)
                 frame = frame.copy()
                 if isinstance(frame.columns, pd.MultiIndex):
@@ -125,6 +142,28 @@ class Results:
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         return folder
+
+    def vapour_time(self) -> pd.Series:
+        """Time [s] each node spent at vapour pressure (needs a cavitation model)."""
+        self._need_cavity("vapour_time")
+        return self.envelope["t_vapour"]
+
+    def cavity_max(self) -> pd.Series:
+        """Largest cavity volume [m³] of each node over the run (needs a cavitation model)."""
+        self._need_cavity("cavity_max")
+        return self.envelope["cavity_max"]
+
+    def cavitating(self) -> list[str]:
+        """Nodes and pipes where a vapour cavity formed, longest time at vapour first."""
+        self._need_cavity("cavitating")
+        nodes = self.envelope["t_vapour"][self.envelope["t_vapour"] > 0]
+        pipes = self.pipe_envelope["t_vapour"][self.pipe_envelope["t_vapour"] > 0]
+        return list(pd.concat([nodes, pipes]).sort_values(ascending=False).index)
+
+    def _need_cavity(self, what: str) -> None:
+        if "t_vapour" not in self.envelope.columns:
+            raise InputError(f"Results.{what}(): the run had no cavitation model; use "
+                             f"Transient(..., cavitation='dvcm' or 'dgcm')")
 
     def most_affected(self, n: int = 5) -> list[str]:
         """The ``n`` nodes with the largest head range (max - min) over the run."""
@@ -153,17 +192,60 @@ def _node_envelope(net, model, dt: float) -> pd.DataFrame:
     return env
 
 
+def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.DataFrame
+                      ) -> None:
+    """Add cavity_max [m³] and t_vapour [s] to the node and pipe envelopes (in place)."""
+    from hydronet.transient import kernels as K
+
+    a = model.arrays
+    idx = [model.node_index[n] for n in net.nodes.index]
+    env["cavity_max"] = a["nv"][idx, K.NV_MAX]
+    env["t_vapour"] = a["nv_t"][idx] * dt
+    off = a["p_off"]
+    cmax, xc, tv, xt = [], [], [], []
+    for pid in pipe_env.index:
+        k0, k1 = off[model.pipe_index[pid]], off[model.pipe_index[pid] + 1]
+        x = np.linspace(0.0, float(net.pipes.at[pid, "length"]), k1 - k0)
+        vol = a["pt"][k0 + 1:k1 - 1, K.CV_MAX]
+        steps = a["pt_t"][k0 + 1:k1 - 1]
+        inner = x[1:-1]
+        cmax.append(vol.max() if len(vol) else 0.0)
+        xc.append(inner[vol.argmax()] if len(vol) else 0.0)
+        tv.append(steps.max() * dt if len(steps) else 0.0)
+        xt.append(inner[steps.argmax()] if len(steps) else 0.0)
+    pipe_env["cavity_max"] = cmax
+    pipe_env["x_cavity_max"] = xc
+    pipe_env["t_vapour"] = tv
+    pipe_env["x_t_vapour"] = xt
+
+
+def _end_elevations(net, pid: str) -> tuple[float, float]:
+    """Elevations [m] of a pipe's ends for its pressures: EPANET gives a reservoir only a
+    head (wntr stores it as the elevation), so a reservoir end takes the other end's
+    elevation (between two reservoirs, the lower head), as the cavity models do."""
+    start, end = net.pipes.at[pid, "start"], net.pipes.at[pid, "end"]
+    zs, ze = float(net.nodes.at[start, "elevation"]), float(net.nodes.at[end, "elevation"])
+    rs = net.nodes.at[start, "type"] == "reservoir"
+    re_ = net.nodes.at[end, "type"] == "reservoir"
+    if rs and re_:
+        return min(zs, ze), min(zs, ze)
+    if rs:
+        return ze, ze
+    if re_:
+        return zs, zs
+    return zs, ze
+
+
 def _pipe_envelope(net, model) -> pd.DataFrame:
     a = model.arrays
     off = a["p_off"]
     rows = {}
-    z = net.nodes["elevation"]
     for i, pid in enumerate(model.pipe_ids):
         k0, k1 = off[i], off[i + 1]
         n = k1 - k0 - 1
         length = float(net.pipes.at[pid, "length"])
         x = np.linspace(0.0, length, n + 1)
-        zs, ze = z[net.pipes.at[pid, "start"]], z[net.pipes.at[pid, "end"]]
+        zs, ze = _end_elevations(net, pid)
         zp = zs + (ze - zs) * x / length
         hmax, hmin = a["Hmax"][k0:k1], a["Hmin"][k0:k1]
         pmax, pmin = hmax - zp, hmin - zp

@@ -14,7 +14,7 @@ from hydronet.errors import InputError, SimulationError
 from hydronet.network.model import Network
 from hydronet.steady import SteadyState, steady
 from hydronet.transient import kernels as K
-from hydronet.transient.assemble import Model, assemble
+from hydronet.transient.assemble import Model, assemble, check_models
 from hydronet.transient.events import Schedules, check_series, check_time, ramp, with_initial
 from hydronet.transient.grid import DEFAULT_TOLERANCE, Grid, make_grid
 from hydronet.transient.results import Results
@@ -57,15 +57,29 @@ class Transient:
         Record heads and flows every this many steps (envelopes always use every step).
     steady_state : SteadyState, optional
         A precomputed :func:`hydronet.steady` result of ``net``.
-    friction : {'quasi-steady', 'none'}
+    friction : {'quasi-steady', 'none', 'brunone', 'zielke', 'vardy-brown'}
         Pipe friction: Darcy–Weisbach with the friction factor of the steady state (as
-        HAMMER does), or none (frictionless validation cases).
+        HAMMER does), or none (frictionless validation cases); the last three add unsteady
+        friction to the quasi-steady one (``hydronet.elements.unsteady_friction``):
+        Brunone's instantaneous-acceleration model with Vardy's coefficient, or the
+        weighting-function models of Zielke (laminar) and Vardy–Brown (turbulent).
+    cavitation : {None, 'dvcm', 'dgcm'}
+        Column separation at every pipe point and junction (``hydronet.elements.cavity``):
+        discrete vapour cavities, or discrete gas cavities with the void fraction
+        ``gas_fraction`` at atmospheric pressure. Heads never fall below the vapour head;
+        cavity volumes are in ``Results.cavity`` and the envelopes.
+    temperature : float
+        Water temperature [°C], for the vapour pressure (IAPWS-IF97).
+    cavity_psi : float
+        Weight ψ ∈ [0.5, 1] of the new growth rate in the cavity-volume integration.
     """
 
     def __init__(self, net: Network, dt: float | None = None, duration: float = 20.0,
                  demand_model: str = "fixed", wave_speed_tolerance: float = DEFAULT_TOLERANCE,
                  pump_check_valves: bool = True, record_every: int = 1,
-                 steady_state: SteadyState | None = None, friction: str = "quasi-steady"):
+                 steady_state: SteadyState | None = None, friction: str = "quasi-steady",
+                 cavitation: str | None = None, temperature: float = 20.0,
+                 gas_fraction: float = 1.0e-7, cavity_psi: float = 1.0):
         try:
             duration = float(duration)
         except (TypeError, ValueError):
@@ -82,7 +96,12 @@ class Transient:
             raise InputError(f"dt = {self.grid.dt} s is longer than the run ({duration} s)")
         self.dt = self.grid.dt
         self.demand_model = demand_model
+        check_models(friction, cavitation, temperature, gas_fraction, cavity_psi)
         self.friction = friction
+        self.cavitation = cavitation
+        self.temperature = temperature
+        self.gas_fraction = gas_fraction
+        self.cavity_psi = cavity_psi
         self.pump_check_valves = pump_check_valves
         self.record_every = int(record_every)
         self._steady = steady_state
@@ -188,7 +207,8 @@ class Transient:
                            if self.net.link_kind(m.link) == "pipe")
         model = assemble(self.net, self._steady, self.grid, self.demand_model,
                          self.pump_check_valves, inline, frozenset(self._speeds),
-                         self.friction)
+                         self.friction, self.cavitation, self.temperature, self.gas_fraction,
+                         self.cavity_psi, self.duration)
         arrays = model.arrays
         packed = self._schedules(model).packed()
         n_steps = int(round(self.duration / self.dt))
@@ -216,7 +236,9 @@ class Transient:
                 a["c_noff"], a["c_nodes"], a["c_doff"], a["c_devs"], int(a["c_size"]),
                 packed[0], packed[1], packed[2],
                 self.record_every, rec["nodes"], rec["pipes"], rec["devs"], rec["H"],
-                rec["Qs"], rec["Qe"], rec["Qd"], rec["A"], rec["out"], rec["pilot"], err)
+                rec["Qs"], rec["Qe"], rec["Qd"], rec["A"], rec["out"], rec["pilot"], err,
+                a["x_mode"], a["x_par"], a["p_uf"], a["w_e"], a["w_g"], a["w_y"], a["w_yu"],
+                a["pt"], a["pt_t"], a["nv"], a["nv_t"], rec["cav"])
 
         advance(0, 0)  # compiles (or loads the cache) outside the timed run phase
         setup_s = time.perf_counter() - t_setup
@@ -364,7 +386,8 @@ class Transient:
                    H=np.zeros((rows, len(nodes))), out=np.zeros((rows, len(nodes))),
                    Qs=np.zeros((rows, len(pipes))), Qe=np.zeros((rows, len(pipes))),
                    Qd=np.zeros((rows, len(devs))), A=np.zeros((rows, len(devs))), rows=rows,
-                   pilot=np.zeros((rows, len(model.pilot_ids), 8)))
+                   pilot=np.zeros((rows, len(model.pilot_ids), 8)),
+                   cav=np.zeros((rows if self.cavitation else 1, len(nodes))))
         rec["H"][0] = a["n_H"][node_idx]
         rec["out"][0] = a["n_out"][node_idx]
         off = a["p_off"]
@@ -372,6 +395,8 @@ class Transient:
         rec["Qe"][0] = a["Q"][off[pipe_idx + 1] - 1]
         rec["Qd"][0] = a["d_Q"][dev_idx]
         rec["A"][0] = a["d_alpha"][dev_idx]
+        if self.cavitation:
+            rec["cav"][0] = a["nv"][node_idx, K.NV_VOL]
         for j, did in enumerate(model.pilot_ids):
             if did in devs:
                 rec["Qd"][0, devs.index(did)] += a["pilot_side"][j, 0]
