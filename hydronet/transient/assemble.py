@@ -402,8 +402,8 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
     for i, (e, g) in enumerate(terms):
         w_e[i, :len(e)] = e
         w_g[i, :len(g)] = g
-    w_y = np.zeros((n_pts if fmode == K.WEIGHTING else 1, n_terms))
-    w_yu = np.zeros((n_pts if fmode == K.WEIGHTING and cmode else 1, n_terms))
+    w_y = np.zeros((n_pts if fmode == K.WEIGHTING else 1, n_terms + 1))  # terms, their sum
+    w_yu = np.zeros((n_pts if fmode == K.WEIGHTING and cmode else 1, n_terms + 1))
     pt = np.zeros((n_pts if cmode else 1, 8))
     nv = np.zeros((n_nodes if cmode else 1, 7))
     if cmode:

@@ -560,8 +560,9 @@ def advance(step0, n_steps, dt,
 #   p_uf    (pipes, 3)   Brunone's k; the weighting gain c [s/m²] (U = c Σ y_j); the linear
 #                        (laminar) steady resistance per segment [s/m²], beside R Q|Q|
 #   w_e, w_g (pipes, J)  recursive decay and gain of each weighting-function term
-#   w_y     (points, J)  the terms' state y_j [m³/s] (of the downstream-side flow)
-#   w_yu    (points, J)  the same of a cavitating point's upstream-side flow
+#   w_y     (points, J+1) the terms' state y_j [m³/s] (of the downstream-side flow), and
+#                        their sum in the last column
+#   w_yu    (points, J+1) the same of a cavitating point's upstream-side flow
 #   pt      (points, 8)  per point: vapour head, C3, upstream-side flow Q_u, cavity volume,
 #                        its growth rate, largest volume, volume counted as "at vapour",
 #                        Q_u of the previous step
@@ -575,10 +576,7 @@ def advance(step0, n_steps, dt,
 @njit(cache=True)
 def _weighting_loss(p_uf, p, w_y, k):
     """U [m] of the weighting-function model along a characteristic from point ``k``."""
-    s = 0.0
-    for j in range(w_y.shape[1]):
-        s += w_y[k, j]
-    return p_uf[p, 1] * s
+    return p_uf[p, 1] * w_y[k, w_y.shape[1] - 1]
 
 
 @njit(cache=True)
@@ -699,15 +697,24 @@ def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn,
 def weighting_update(cmode, p_off, Qnew, Qold, w_e, w_g, w_y, w_yu, pt):
     """Advance every point's weighting-function terms by the step's flow change (with a
     cavity model also those of the upstream-side flow)."""
+    n_terms = w_e.shape[1]
     for p in range(p_off.shape[0] - 1):
         for k in range(p_off[p], p_off[p + 1]):
             dq = Qnew[k] - Qold[k]
-            for j in range(w_y.shape[1]):
-                w_y[k, j] = w_e[p, j] * w_y[k, j] + w_g[p, j] * dq
+            total = 0.0
+            for j in range(n_terms):
+                y = w_e[p, j] * w_y[k, j] + w_g[p, j] * dq
+                w_y[k, j] = y
+                total += y
+            w_y[k, n_terms] = total
             if cmode != NO_CAVITY:
                 dq = pt[k, CV_QU] - pt[k, CV_QUO]
-                for j in range(w_y.shape[1]):
-                    w_yu[k, j] = w_e[p, j] * w_yu[k, j] + w_g[p, j] * dq
+                total = 0.0
+                for j in range(n_terms):
+                    y = w_e[p, j] * w_yu[k, j] + w_g[p, j] * dq
+                    w_yu[k, j] = y
+                    total += y
+                w_yu[k, n_terms] = total
 
 
 @njit(cache=True)
