@@ -12,7 +12,8 @@ paired Wilcoxon signed-rank test over the seeds compares L-TIWOA-BP with BP per 
 "BP x5" (best training loss of 5 Xavier starts) is a control: is any benefit of L-TIWOA
 more than what plain restarts would give for a similar effort? "... 50 it" stop the
 L-BFGS training after 50 iterations: does the L-TIWOA start help when training is cut
-short (the paper's "convergence speed" argument)?
+short (the paper's "convergence speed" argument)? "box 0.5": the L-TIWOA search box of
+every weight and bias is +-0.5 instead of the default +-1 (the paper gives none).
 
     python benchmarks/surrogate_comparison.py                 # 10 seeds, writes docs/surrogates.md
     python benchmarks/surrogate_comparison.py --seeds 3 --no-write
@@ -44,12 +45,22 @@ MODELS = {
     "BP x5": functools.partial(BPNetwork, restarts=5),
     "BP 50 it": functools.partial(BPNetwork, max_iter=50),
     "L-TIWOA-BP 50 it": functools.partial(LTIWOABPNetwork, max_iter=50),
+    "L-TIWOA-BP box 0.5": functools.partial(LTIWOABPNetwork, bound=0.5),
+    "L-TIWOA-BP box 0.5 50 it": functools.partial(LTIWOABPNetwork, bound=0.5, max_iter=50),
     "GP": GaussianProcess,
     "MLP": MLP,
 }
 NOISE = 0.02      # simulation-noise standard deviation, as a fraction of each objective's spread
 N_SAMPLES, K = 50, 5
 ROOT = Path(__file__).resolve().parents[1]
+# (a, b, what the pairing asks); the first is the paper's claim
+COMPARISONS = [
+    ("L-TIWOA-BP", "BP", "the paper's claim, both trained to convergence"),
+    ("L-TIWOA-BP", "BP x5", "against plain restarts of similar effort"),
+    ("L-TIWOA-BP 50 it", "BP 50 it", "training cut at 50 L-BFGS iterations"),
+    ("L-TIWOA-BP box 0.5", "BP", "L-TIWOA search box +-0.5 instead of +-1"),
+    ("L-TIWOA-BP box 0.5 50 it", "BP 50 it", "search box +-0.5, training cut at 50"),
+]
 
 
 def data(seed: int, noisy: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -117,35 +128,39 @@ def paired(per_seed: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def verdict(test: pd.DataFrame) -> str:
-    """One sentence per case and objective, and an overall answer, from the paired test."""
+def verdict(test: pd.DataFrame, a: str, b: str) -> tuple[str, str]:
+    """(overall answer, one line per case and objective) of the paired test a vs b.
+
+    Significance: two-sided Wilcoxon p < 0.05 per case/objective, uncorrected for the six
+    pairs tested (with 10 seeds the smallest possible p is 0.002 = 0.05/25).
+    """
     lines = []
     for row in test.itertuples():
         if row.p < 0.05:
-            better = "L-TIWOA-BP better" if row.median_ratio < 1 else "plain BP better"
-            tag = f"{better} (significant, p = {row.p:.3g})"
+            tag = f"{a if row.median_ratio < 1 else b} better (p = {row.p:.3g})"
         else:
             tag = f"no significant difference (p = {row.p:.3g})"
-        lines.append(f"- {row.case}, {row.objective}: L-TIWOA-BP has the lower RMSE on "
+        lines.append(f"- {row.case}, {row.objective}: {a} has the lower RMSE on "
                      f"{row.wins}/{row.seeds} seeds, median RMSE ratio "
                      f"{row.median_ratio:.3f}; {tag}.")
-    better = ((test.p < 0.05) & (test.median_ratio < 1)).sum()
-    worse = ((test.p < 0.05) & (test.median_ratio > 1)).sum()
-    if better == len(test):
-        answer = "Yes: L-TIWOA-BP beats plain BP on every objective in both cases."
+    n = len(test)
+    better = int(((test.p < 0.05) & (test.median_ratio < 1)).sum())
+    worse = int(((test.p < 0.05) & (test.median_ratio > 1)).sum())
+    if better == n:
+        answer = f"Yes: {a} beats {b} on every objective in both cases."
     elif better and not worse:
-        answer = (f"Partly: L-TIWOA-BP is significantly better on {better} of {len(test)} "
+        answer = (f"Partly: {a} is significantly better than {b} on {better} of {n} "
                   "case/objective pairs and not significantly different on the rest.")
     elif worse and not better:
-        answer = (f"No: plain BP is significantly better on {worse} of {len(test)} "
-                  "case/objective pairs and L-TIWOA-BP on none.")
+        answer = (f"No: {b} is significantly better than {a} on {worse} of {n} "
+                  f"case/objective pairs, and {a} better on none.")
     elif better or worse:
-        answer = (f"Mixed: L-TIWOA-BP significantly better on {better}, worse on {worse} "
-                  f"of {len(test)} case/objective pairs.")
+        answer = (f"Mixed: {a} is significantly better than {b} on {better} and worse on "
+                  f"{worse} of {n} case/objective pairs.")
     else:
-        answer = ("No: on this problem L-TIWOA initialisation makes no significant "
-                  "difference to the BP network's cross-validated accuracy.")
-    return answer + "\n\n" + "\n".join(lines)
+        answer = (f"No: {a} and {b} do not differ significantly on any of the {n} "
+                  "case/objective pairs.")
+    return answer, "\n".join(lines)
 
 
 def markdown(table: pd.DataFrame, digits: int = 4) -> str:
@@ -168,37 +183,36 @@ def main() -> None:
     args = parser.parse_args()
     start = time.perf_counter()
     per_seed, fit_s = run(args.seeds)
+    starts = start_diagnostics(args.seeds)
     wall = time.perf_counter() - start
     table = summary(per_seed)
-    test = paired(per_seed, "L-TIWOA-BP", "BP")
-    control = paired(per_seed, "L-TIWOA-BP", "BP x5")
-    short = paired(per_seed, "L-TIWOA-BP 50 it", "BP 50 it")
-    starts = start_diagnostics(args.seeds)
+    tests = [(a, b, what, paired(per_seed, a, b)) for a, b, what in COMPARISONS]
     pd.set_option("display.width", 160)
     pd.set_option("display.max_rows", 200)
     print(table.to_string(float_format=lambda v: f"{v:.4g}"))
-    print("\nL-TIWOA-BP vs BP (paired over seeds):")
-    print(test.to_string(index=False))
-    print("\nL-TIWOA-BP vs BP x5:")
-    print(control.to_string(index=False))
-    print("\nL-TIWOA-BP 50 it vs BP 50 it:")
-    print(short.to_string(index=False))
+    for a, b, what, test in tests:
+        answer, lines = verdict(test, a, b)
+        print(f"\n{a} vs {b} ({what}), paired over seeds:")
+        print(test.to_string(index=False))
+        print(answer + "\n" + lines)
     print("\nstarting points (clean data, all 50 samples, mean over seeds):")
     print(starts.to_string(float_format=lambda v: f"{v:.3g}"))
     print("\nmean wall time per fit [s]:")
     print(fit_s.to_string(float_format=lambda v: f"{v:.3f}"))
-    answer = verdict(test)
-    short_answer = verdict(short).replace("L-TIWOA-BP", "L-TIWOA-BP 50 it").replace(
-        "plain BP", "plain BP 50 it")
-    print("\n" + answer + "\n\nWith training cut at 50 iterations: " + short_answer)
     print(f"\ntotal wall time {wall:.0f} s")
     if not args.no_write:
-        write_docs(args.seeds, table, test, control, short, starts, fit_s, answer,
-                   short_answer, wall)
+        write_docs(args.seeds, table, tests, starts, fit_s, wall)
 
 
-def write_docs(seeds, table, test, control, short, starts, fit_s, answer, short_answer,
-               wall) -> None:
+def write_docs(seeds, table, tests, starts, fit_s, wall) -> None:
+    main_answer, main_lines = verdict(tests[0][3], tests[0][0], tests[0][1])
+    others = "\n".join(f"- {what} ({a} vs {b}): {verdict(test, a, b)[0]}"
+                        for a, b, what, test in tests[1:])
+    sections = []
+    for a, b, what, test in tests:
+        sections.append(f"### {a} vs {b}: {what}\n\n{verdict(test, a, b)[1]}\n\n"
+                        f"{markdown(test.set_index(['case', 'objective']), 3)}\n")
+    paired_text = "\n".join(sections)
     text = f"""# Surrogates: BP, L-TIWOA-BP, Gaussian process, MLP
 
 Written by `python benchmarks/surrogate_comparison.py` (seeds 0-{seeds - 1}; total wall
@@ -207,10 +221,13 @@ figure below comes from that run; rerun it to reproduce them.
 
 ## Does L-TIWOA initialisation beat plain BP training?
 
-{answer}
+{main_answer}
 
-With the L-BFGS training cut at 50 iterations (L-TIWOA-BP 50 it against BP 50 it):
-{short_answer}
+{main_lines}
+
+The other pairings (details below):
+
+{others}
 
 ## Settings
 
@@ -237,6 +254,7 @@ With the L-BFGS training cut at 50 iterations (L-TIWOA-BP 50 it against BP 50 it
   similar effort).
 - BP 50 it, L-TIWOA-BP 50 it: the same two models with the training stopped after 50
   L-BFGS iterations.
+- L-TIWOA-BP box 0.5 (and its 50 it variant): the L-TIWOA search box is [-0.5, 0.5].
 - GP: one scikit-learn GaussianProcessRegressor per objective, C x Matern 5/2 with one
   length scale per input + white noise, 3 optimiser restarts.
 - MLP: scikit-learn MLPRegressor, one tanh hidden layer of 16, L-BFGS, alpha 1e-3.
@@ -246,21 +264,14 @@ With the L-BFGS training cut at 50 iterations (L-TIWOA-BP 50 it against BP 50 it
 
 {markdown(table)}
 
-## L-TIWOA-BP against BP, paired over seeds
+## Paired comparisons over seeds
 
-`wins` = seeds on which L-TIWOA-BP has the lower RMSE; `median_ratio` = median of
-RMSE(L-TIWOA-BP) / RMSE(BP); `p` = two-sided Wilcoxon signed-rank test.
+`wins` = seeds on which the first model has the lower RMSE; `median_ratio` = median of
+RMSE(first) / RMSE(second); `p` = two-sided Wilcoxon signed-rank test over the seeds
+(significant: p < 0.05, uncorrected for the six case/objective pairs; with 10 seeds the
+smallest possible p is 0.002).
 
-{markdown(test.set_index(["case", "objective"]), 3)}
-
-Against the restart control (BP x5):
-
-{markdown(control.set_index(["case", "objective"]), 3)}
-
-With training cut at 50 iterations (L-TIWOA-BP 50 it against BP 50 it):
-
-{markdown(short.set_index(["case", "objective"]), 3)}
-
+{paired_text}
 ## Where the two networks start
 
 Training MSE (normalised units) at the start and after training, RMS of the 131
@@ -269,9 +280,9 @@ the start; clean data, all 50 samples, mean over seeds:
 
 {markdown(starts, 3)}
 
-The L-TIWOA start fits the data better than a Xavier draw, but with larger weights and
-more saturated hidden units; where the two trained networks end up is what the
-cross-validated tables above measure.
+(The default box, +-1. Saturated units learn slowly, which is one reading of the
+50-iteration results; where the trained networks end up is what the cross-validated
+tables measure.)
 
 ## Caveats
 
