@@ -49,14 +49,26 @@ OPTIMISED = {"main_spring_stiffness_N_per_m": 12500.0, "main_diaphragm_diameter_
              "main_mass_kg": 3.8, "pilot_spring_stiffness_N_per_m": 4200.0}
 UNKNOWNS = {  # not in the paper: fitted to its initial design
     "orifice_diameter_m": (0.034, 0.046),
-    "pilot_seat_diameter_m": (0.003, 0.010),
-    "main_damping_N_s_per_m": (20.0, 3000.0),
+    "pilot_seat_diameter_m": (0.004, 0.016),
+    "main_damping_N_s_per_m": (20.0, 5000.0),
     "feed_restriction_diameter_m": (0.001, 0.004),
+    "pilot_damping_N_s_per_m": (50.0, 10000.0),
+    "pilot_mass_kg": (0.05, 0.5),
+    "control_chamber_volume_m3": (5e-5, 5e-4),
 }
 TARGETS = {  # figure: (paper value, scale of the residual)
-    "stable_0.7": (29.65, 0.05), "stable_1.6": (31.85, 0.05),
-    "response_time_ms": (226.8, 10.0), "peak": (38.35, 0.3),
+    "stable_0.7": (29.65, 0.3), "stable_1.6": (31.85, 0.3),
+    "response_time_ms": (226.8, 20.0), "peak": (38.35, 0.5),
+    # the valve must come to rest after the step: the flow's peak-to-peak [t/h] over the
+    # last 0.3 s of the run (a hunting valve never meets the paper's figures)
+    "hunting": (0.0, 0.1),
+    # and be stable at rest (small-signal): the largest real part of the closed-loop poles
+    # (hydronet.stability) above -STABILITY_MARGIN [1/s], at the lowest and highest inlet
+    # pressure
+    "instability_0.7": (0.0, 0.05), "instability_1.6": (0.0, 0.05),
 }
+STABILITY_MARGIN = 0.5  # 1/s
+HUNTING_WINDOW = 0.3  # s
 
 
 def regulating_line(overrides: dict | None = None) -> hydronet.Network:
@@ -94,10 +106,19 @@ def figures(overrides: dict) -> dict:
     try:
         out = {"stable_0.7": stable_flow(overrides, 0.7),
                "stable_1.6": stable_flow(overrides, 1.6)}
-        step, _, _ = response(overrides)
+        step, flow, _ = response(overrides)
     except hydronet.HydronetError:
         return {name: 1e3 for name in TARGETS}
-    out.update(response_time_ms=step.response_time * 1000.0, peak=step.peak)
+    for p in (0.7, 1.6):
+        try:
+            growth = hydronet.stability(_at_inlet(regulating_line(overrides), p),
+                                        VALVE).growth_rate
+        except hydronet.HydronetError:
+            growth = 10.0
+        out[f"instability_{p}"] = max(0.0, growth + STABILITY_MARGIN)
+    tail = flow[flow.index >= flow.index[-1] - HUNTING_WINDOW]
+    out.update(response_time_ms=step.response_time * 1000.0, peak=step.peak,
+               hunting=float(tail.max() - tail.min()))
     return out
 
 
@@ -106,10 +127,18 @@ def evaluate_design(overrides: dict) -> dict:
     flows = {f"{p:.1f}": stable_flow(overrides, p) for p in PRESSURES_MPA}
     deviation = max(abs(q - DESIGN_T_PER_H) for q in flows.values())
     step, series, res = response(overrides)
+    tail = series[series.index >= series.index[-1] - HUNTING_WINDOW]
+    verdicts = {}
+    for p in (PRESSURES_MPA[0], PRESSURES_MPA[-1]):
+        s = hydronet.stability(_at_inlet(regulating_line(overrides), p), VALVE)
+        verdicts[f"{p:.1f}"] = dict(stable=s.stable, growth_rate_per_s=s.growth_rate,
+                                    frequency_hz=s.frequency_hz, verdict=s.verdict)
     return dict(stable_flow_t_per_h=flows, largest_deviation_t_per_h=deviation,
                 accuracy_percent=100.0 * deviation / DESIGN_T_PER_H,
                 response=dict(response_time_ms=step.response_time * 1000.0,
-                              peak_t_per_h=step.peak, stable_t_per_h=step.stable)), series, res
+                              peak_t_per_h=step.peak, stable_t_per_h=step.stable,
+                              hunting_peak_to_peak_t_per_h=float(tail.max() - tail.min())),
+                small_signal_stability=verdicts), series, res
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -117,7 +146,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default="paper-out")
     parser.add_argument("--no-calibrate", action="store_true",
                         help="use the card's values as they are")
-    parser.add_argument("--evaluations", type=int, default=60)
+    parser.add_argument("--evaluations", type=int, default=150)
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")
     out = Path(args.out)
@@ -128,7 +157,7 @@ def main(argv: list[str] | None = None) -> None:
         card = regulating_line().cards[VALVE]
         start = {k: card.params[k] for k in UNKNOWNS}
         cal = calibrate(figures, UNKNOWNS, TARGETS, start=start,
-                        max_evaluations=args.evaluations)
+                        max_evaluations=args.evaluations, method="nelder-mead")
         fitted = cal.fitted
         report["calibration"] = cal.as_dict() | {"unknowns": {k: list(v) for k, v in
                                                               UNKNOWNS.items()}}

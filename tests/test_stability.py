@@ -14,7 +14,8 @@ from .conftest import bundled, write_inp
 # paper's stable flows (the calibration that ignored stability, session 1).
 UNSTABLE_DESIGN = {"orifice_diameter_m": 0.03969, "pilot_seat_diameter_m": 0.00601,
                    "main_damping_N_s_per_m": 147.6, "feed_restriction_diameter_m": 0.00229,
-                   "pilot_damping_N_s_per_m": 200.0, "pilot_mass_kg": 0.2}
+                   "pilot_damping_N_s_per_m": 200.0, "pilot_mass_kg": 0.2,
+                   "control_chamber_volume_m3": 3.0e-4}
 
 
 def _line(**overrides):

@@ -101,6 +101,41 @@ def catalogue(*folders: str | Path) -> dict[str, Card]:
     return cards
 
 
+def assign(net, link: str, card: str | Card, **overrides) -> Card:
+    """Put a card (an id from the catalogue, or a Card) on a link of ``net``, with
+    parameter overrides, as the .inp's ``[TAGS]`` or the sidecar would; a ``pilot_prv``
+    card on an EPANET PRV gets its pilot spring set to the PRV's setting unless
+    ``pilot_spring_preload_m`` is given. Returns the card now on the link."""
+    net.link_kind(link)
+    if isinstance(card, str):
+        known = catalogue()
+        if card not in known:
+            raise InputError(f"card {card!r} is not in the catalogue ({', '.join(known)})")
+        card = known[card]
+    if overrides:
+        card = card.with_overrides(overrides, f"assign({link!r})")
+    if (card.model == "pilot_prv" and link in net.valves.index
+            and net.valves.loc[link, "valve_type"] == "PRV"
+            and "pilot_spring_preload_m" not in overrides):
+        card = set_to_setting(card, float(net.valves.loc[link, "setting"]), link, net.name)
+    net.cards[link] = card
+    return card
+
+
+def set_to_setting(card: Card, setting_m: float, link: str, where: str) -> Card:
+    """A pilot PRV card, its pilot spring set (as a fitter would) to hold an EPANET PRV
+    setting [m of water] (``elements.pilot_valve.preload_for_setpoint``)."""
+    from hydronet.elements import pilot_valve
+    from hydronet.units import RHO_WATER, G
+
+    preload = pilot_valve.preload_for_setpoint(card.params, RHO_WATER * G * setting_m)
+    if preload <= 0.0:
+        raise InputError(f"{where}: PRV {link!r} setting {setting_m:.2f} m is below what the "
+                         f"pilot spring of card {card.id!r} can hold; use a softer spring")
+    return card.with_overrides({"pilot_spring_preload_m": preload},
+                               f"{where}: {link} set to its EPANET setting")
+
+
 def _flatten(data: dict, prefix: str = "") -> dict:
     out = {}
     for key, value in data.items():

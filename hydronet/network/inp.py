@@ -91,7 +91,7 @@ def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
 def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
     """Cards by link id: the .inp's [TAGS] naming a catalogued card, then the sidecar's
     ``[valves.<id>] card = ...`` (which may override the card's parameters)."""
-    from hydronet.network.catalogue import catalogue
+    from hydronet.network.catalogue import catalogue, set_to_setting
 
     known = catalogue()
     assigned = {}
@@ -116,7 +116,8 @@ def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
     for lid, card in list(assigned.items()):
         if (card.model == "pilot_prv" and lid in valves.index and lid not in explicit_preload
                 and valves.loc[lid, "valve_type"] == "PRV"):
-            assigned[lid] = _pilot_set_to(card, float(valves.loc[lid, "setting"]), lid, where)
+            assigned[lid] = set_to_setting(card, float(valves.loc[lid, "setting"]), lid,
+                                           where)
     for lid, card in assigned.items():
         if lid in pumps.index:
             raise InputError(f"{where}: card {card.id!r} on pump {lid!r}: pumps take no "
@@ -125,20 +126,6 @@ def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
             raise InputError(f"{where}: check-valve card {card.id!r} on valve {lid!r}; put "
                              f"it on a pipe (EPANET models check valves as CV pipes)")
     return assigned
-
-
-def _pilot_set_to(card, setting_m: float, lid: str, where: str):
-    """A pilot PRV card on an EPANET PRV, its pilot spring set (as a fitter would) to hold
-    EPANET's pressure setting [m of water] (``pilot_valve.preload_for_setpoint``)."""
-    from hydronet.elements import pilot_valve
-    from hydronet.units import RHO_WATER, G
-
-    preload = pilot_valve.preload_for_setpoint(card.params, RHO_WATER * G * setting_m)
-    if preload <= 0.0:
-        raise InputError(f"{where}: PRV {lid!r} setting {setting_m:.2f} m is below what the "
-                         f"pilot spring of card {card.id!r} can hold; use a softer spring")
-    return card.with_overrides({"pilot_spring_preload_m": preload},
-                               f"{where}: {lid} set to its EPANET setting")
 
 
 def _finite_positive(x) -> bool:
