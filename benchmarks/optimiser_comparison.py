@@ -31,10 +31,12 @@ import pymoo  # noqa: E402
 from pymoo.algorithms.moo.nsga2 import NSGA2  # noqa: E402
 from pymoo.algorithms.soo.nonconvex.de import DE  # noqa: E402
 from pymoo.algorithms.soo.nonconvex.ga import GA  # noqa: E402
+from pymoo.core.problem import Problem  # noqa: E402
 from pymoo.indicators.hv import HV  # noqa: E402
 from pymoo.indicators.igd_plus import IGDPlus  # noqa: E402
 from pymoo.optimize import minimize  # noqa: E402
 from pymoo.problems import get_problem  # noqa: E402
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting  # noqa: E402
 from pymoo.util.ref_dirs import get_reference_directions  # noqa: E402
 from scipy.stats import mannwhitneyu  # noqa: E402
 
@@ -45,6 +47,7 @@ from hydronet.optimise.algorithms.benchmark_problems import (  # noqa: E402
 )
 from hydronet.optimise.algorithms.imocoa import IMOCOA  # noqa: E402
 from hydronet.optimise.algorithms.ltiwoa import LTIWOA, MOLTIWOA, WOA  # noqa: E402
+from hydronet.optimise.analytic import VALVE_BOUNDS, valve_like  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 MO_POP, SO_POP = 100, 30
@@ -74,8 +77,25 @@ MO_REF = "NSGA-II (pymoo)"
 SO_REF = "WOA (plain)"
 
 
+VALVE = "valve-like (analytic stand-in: 4 var, 3 obj)"
+
+
+class ValveLike(Problem):
+    """hydronet.optimise.analytic.valve_like on the paper's Table 3 box (front unknown)."""
+
+    def __init__(self):
+        lo, hi = np.array(list(VALVE_BOUNDS.values()), float).T
+        super().__init__(n_var=4, n_obj=3, xl=lo, xu=hi)
+
+    def _evaluate(self, x, out, *args, **kwargs):
+        out["F"] = valve_like(x)
+
+
 def mo_problem(name: str):
-    """(problem, reference front for IGD+, hypervolume reference point)."""
+    """(problem, reference front for IGD+, hypervolume reference point); for the valve-like
+    problem both are None: the front is pooled from all runs afterwards."""
+    if name == VALVE:
+        return ValveLike(), None, None
     if name == "DTLZ2 (3 obj)":
         prob = get_problem("dtlz2", n_var=12, n_obj=3)
         pf = prob.pareto_front(get_reference_directions("das-dennis", 3, n_partitions=40))
@@ -89,7 +109,8 @@ def mo_problem(name: str):
     return prob, prob.pareto_front(n_pareto_points=1000), np.full(2, 1.1)
 
 
-MO_PROBLEMS = ["ZDT1", "ZDT2", "ZDT3", "DTLZ2 (3 obj)", "ZDT1, optimum inside (control)"]
+MO_PROBLEMS = ["ZDT1", "ZDT2", "ZDT3", "DTLZ2 (3 obj)", "ZDT1, optimum inside (control)",
+               VALVE]
 SO_PROBLEMS = {
     "sphere 10-D, optimum at 0": lambda: ShiftedSphere(10, shift=0.0),
     "sphere 10-D, shifted": lambda: ShiftedSphere(10),
@@ -105,9 +126,30 @@ def run_mo(job):
     t0 = time.perf_counter()
     res = minimize(prob, MO_ALGOS[aname](), ("n_evals", evals), seed=seed)
     wall = time.perf_counter() - t0
-    F = res.F
-    return (pname, aname, seed, float(HV(ref_point=ref)(F)), float(IGDPlus(pf)(F)),
-            int(res.algorithm.evaluator.n_eval), wall)
+    return pname, aname, seed, np.asarray(res.F), int(res.algorithm.evaluator.n_eval), wall
+
+
+def mo_metrics(runs) -> tuple[list[tuple], dict]:
+    """(pname, aname, seed, HV, IGD+, evals, wall) per run, and the HV of each reference
+    front. Problems without a known front (the valve-like one) are scored in objectives
+    normalised to the ideal/nadir of the front pooled from every run of every algorithm
+    (HV reference point 1.1, IGD+ against that pooled front)."""
+    rows, hv_front = [], {}
+    for pname in MO_PROBLEMS:
+        mine = [r for r in runs if r[0] == pname]
+        prob, pf, ref = mo_problem(pname)
+        scale = lambda F: F  # noqa: E731
+        if pf is None:
+            allF = np.vstack([r[3] for r in mine])
+            pf = allF[NonDominatedSorting().do(allF, only_non_dominated_front=True)]
+            lo, hi = pf.min(axis=0), pf.max(axis=0)
+            scale = lambda F, lo=lo, hi=hi: (F - lo) / (hi - lo)  # noqa: E731
+            pf, ref = scale(pf), np.full(pf.shape[1], 1.1)
+        hv, igd = HV(ref_point=ref), IGDPlus(pf)
+        hv_front[pname] = float(hv(pf))
+        rows += [(r[0], r[1], r[2], float(hv(scale(r[3]))), float(igd(scale(r[3]))),
+                  r[4], r[5]) for r in mine]
+    return rows, hv_front
 
 
 def run_so(job):
@@ -141,12 +183,10 @@ MO_PAIRS = [("IMOCOA", "MOCOA (plain: random init, w=1, no OBL)"),
             ("IMOCOA", MO_REF), ("MOLTIWOA", MO_REF)]
 
 
-def mo_tables(rows, seeds) -> tuple[list[str], list[str]]:
+def mo_tables(rows, hv_front) -> tuple[list[str], list[str]]:
     out, verdict = [], []
     for pname in MO_PROBLEMS:
-        prob, pf, ref = mo_problem(pname)
-        hv_front = HV(ref_point=ref)(pf)
-        out += [f"\n#### {pname}  (HV of the reference front: {hv_front:.4f})\n",
+        out += [f"\n#### {pname}  (HV of the reference front: {hv_front[pname]:.4f})\n",
                 "| algorithm | HV (higher better) | IGD+ (lower better) | p IGD+ vs "
                 f"{MO_REF} | evals | s/run |", "|---|---|---|---|---|---|"]
         data = {a: np.array([r[3:] for r in rows if r[0] == pname and r[1] == a])
@@ -194,11 +234,11 @@ def main() -> None:
     so_jobs = [(p, a, s, args.so_evals) for p in SO_PROBLEMS for a in SO_ALGOS for s in seeds]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        mo_rows = list(pool.map(run_mo, mo_jobs, chunksize=4))
+        mo_runs = list(pool.map(run_mo, mo_jobs, chunksize=4))
         so_rows = list(pool.map(run_so, so_jobs, chunksize=4))
     wall = time.perf_counter() - t0
 
-    mo_out, mo_verdict = mo_tables(mo_rows, seeds)
+    mo_out, mo_verdict = mo_tables(*mo_metrics(mo_runs))
     so_out, so_verdict = so_tables(so_rows)
     cmd = "python benchmarks/optimiser_comparison.py " + " ".join(sys.argv[1:])
     text = "\n".join([
@@ -217,7 +257,12 @@ def main() -> None:
         "ZDT1–3 with 30 variables, DTLZ2 with 12 variables and 3 objectives; NSGA-II with "
         "pymoo's defaults (SBX, polynomial mutation). HV reference point 1.1 in every "
         "objective (no normalisation); IGD+ against 1000 front points (ZDT) or 861 "
-        "Das–Dennis points on the unit sphere (DTLZ2).",
+        "Das–Dennis points on the unit sphere (DTLZ2). The valve-like problem "
+        "(`hydronet.optimise.analytic.valve_like`: the paper's 4 variables in its Table 3 "
+        "box, 3 objectives shaped like response time, peak flow and stable-flow deviation; "
+        "a smooth stand-in, not the valve model) has no known front: it is scored in "
+        "objectives normalised to the front pooled from all its runs (HV reference 1.1, "
+        "IGD+ against the pooled front).",
         f"* single-objective: population {SO_POP}, {args.so_evals} evaluations, 10 "
         "(or 150) variables in [-5.12, 5.12]; shift drawn once with seed 2024 "
         "(`benchmark_problems.default_shift`); DE and GA with pymoo's defaults.",

@@ -17,6 +17,10 @@ non-dominated sorting + crowding-distance survival of parents and offspring back
 4. *opposition* (eq. 58), with probability ``jump_rate`` per generation:
    ``x' = (ub + lb)/2 + (ub + lb)/(2k) - x/k`` for every coati.
 
+A pymoo iteration ("generation" for ``("n_gen", G)``) is therefore one stage, about 0.85 N
+evaluations on average (N/2, N, N, and N with probability 0.3, over 3.3 stages), not one
+coati generation (about 2.8 N evaluations); compare algorithms with ``("n_evals", E)``.
+
 Decisions where the paper is inconsistent (all new positions are clipped to the bounds):
 
 * Translation invariance. Eq. 53–54 read ``x + r (L - I x)``: with I = 2 this multiplies a
