@@ -268,6 +268,9 @@ def test_non_dominated_knee_and_schemes():
     assert labels["A"] == 0 and labels["B"] == 10 and labels["C"] == 3
     assert len(chosen) == 6
     assert pareto.relative_error([1.05, 0.0], [1.0, 0.0]) == pytest.approx([0.05, 0.0])
+    assert pareto.relative_error([0.0006, 1e-3], [0.0, 0.0], floor=0.01) == \
+        pytest.approx([0.06, 0.1])
+    assert np.isinf(pareto.relative_error([1e-3], [0.0]))[0]
 
 
 # ---------------------------------------------------------------- dask

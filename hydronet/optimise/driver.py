@@ -10,9 +10,9 @@ For every location, independently (their simulations share one dask batch per ro
 3. the optimiser runs on the surrogate; from the non-dominated set of its final population
    up to ``front_points`` members (schemes A, B, C, the knee, then spread) are re-simulated;
 4. the surrogate's error on them is the mean relative error |pred - sim| / |sim| per
-   objective; if the worst objective's is below ``tolerance`` the location has converged,
-   otherwise the verified points join the training set and step 2 repeats, up to
-   ``max_rounds`` rounds (the budget).
+   objective (|sim| floored by :func:`error_floor`); if the worst objective's is below
+   ``tolerance`` the location has converged, otherwise the verified points join the
+   training set and step 2 repeats, up to ``max_rounds`` rounds (the budget).
 
 The design written to ``per_node.csv`` applies the study's ``choose`` scheme to the
 *simulated* objectives of the last round's verified members that meet the constraints
@@ -245,7 +245,8 @@ def _verify(study: Study, loc: _Location, records: dict, first: int, rnd: int,
     worst = 0.0
     ok = front["simulation_ok"].to_numpy(bool)
     for name in study.objectives + study.constraints:
-        err = pareto.relative_error(front[f"{name}_predicted"], front[f"{name}_simulated"])
+        err = pareto.relative_error(front[f"{name}_predicted"], front[f"{name}_simulated"],
+                                    error_floor(study, name))
         mean = float(np.mean(err[ok])) if ok.any() else np.inf
         if name in study.objectives:
             worst = max(worst, mean)
@@ -259,6 +260,17 @@ def _verify(study: Study, loc: _Location, records: dict, first: int, rnd: int,
     else:
         loc.status = "running"
     loc.front_error = worst
+
+
+def error_floor(study: Study, name: str) -> float:
+    """The smallest magnitude the surrogate's relative error on ``name`` is taken against:
+    ten time steps of the coarsest transient for the response time, 1 % of the setpoint
+    for flows, 1 % for the overshoot, 1 m for the head margins."""
+    if name == "response_time_s":
+        return 10.0 * max((s.dt_s or 0.0) for s in study.scenarios)
+    if name.endswith("_t_per_h"):
+        return 0.01 * study.setpoint_t_per_h
+    return {"overshoot_percent": 1.0}.get(name, 1.0)
 
 
 def _chosen(study: Study, front: pd.DataFrame) -> tuple[pd.Series | None, bool]:

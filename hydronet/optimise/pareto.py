@@ -69,13 +69,16 @@ def select(F: np.ndarray, objectives: list[str], count: int) -> dict[int, str]:
     return dict(list(chosen.items())[:max(count, 1)]) if len(chosen) > count else chosen
 
 
-def relative_error(predicted: np.ndarray, simulated: np.ndarray) -> np.ndarray:
-    """|predicted - simulated| / |simulated| elementwise (inf where simulated is 0 and the
-    prediction is not)."""
+def relative_error(predicted, simulated, floor: float = 0.0) -> np.ndarray:
+    """|predicted - simulated| / max(|simulated|, floor) elementwise. ``floor`` (> 0) is
+    the smallest magnitude an objective is judged against, so that an objective that is
+    zero (a response time of a valve that never leaves its band) does not turn a tiny
+    absolute error into an infinite relative one (0/0 counts as 0)."""
     p, s = np.asarray(predicted, float), np.asarray(simulated, float)
+    scale = np.maximum(np.abs(s), floor)
     with np.errstate(divide="ignore", invalid="ignore"):
-        err = np.abs(p - s) / np.abs(s)
-    return np.where((s == 0) & (p == s), 0.0, err)
+        err = np.abs(p - s) / scale
+    return np.where(p == s, 0.0, err)
 
 
 def scheme_row(labels: list[str], scheme: str) -> int | None:
