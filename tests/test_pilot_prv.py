@@ -1,0 +1,75 @@
+"""The pilot-operated pressure-reducing valve (card pilot-prv-dn50: the paper's valve
+parts without the measuring orifice, its pilot sensing the outlet gauge pressure), on a
+short branch: it holds its EPANET setting at rest and against an inlet-pressure drop."""
+
+import numpy as np
+import pytest
+
+import hydronet
+from hydronet.network.catalogue import assign, catalogue
+
+from .conftest import write_inp
+
+SETTING = 105.5  # m, ky10's PRV ~@RV-5
+INLET = 150.0  # m: 45 m above the setting, so a 15 m drop leaves the valve room to open
+
+
+def _branch(tmp_path, setting=SETTING):
+    path = write_inp(tmp_path, "prv_branch", f"""
+[JUNCTIONS]
+J_IN   0  0
+J_OUT  0  0
+J_D    0  11
+[RESERVOIRS]
+R_UP   {INLET}
+[PIPES]
+P_UP   R_UP   J_IN  1  100  0.05  0  Open
+P_DN   J_OUT  J_D   1  100  0.05  0  Open
+[VALVES]
+V  J_IN  J_OUT  50  PRV  {setting}  0
+[TAGS]
+LINK  V  pilot-prv-dn50
+""")
+    return hydronet.load(path)
+
+
+def test_spring_is_set_to_the_epanet_setting_and_held_at_rest(tmp_path):
+    """Loading sets the pilot spring from the PRV's setting; the coupled steady state holds
+    the outlet within 1.5 m of it (the spring's droop and the pilot-seat force, which the
+    setting recipe leaves out: pilot_valve.preload_for_setpoint); with no event the flow
+    drifts less than 0.1 % over 5 s and the valve is stable where it is."""
+    net = _branch(tmp_path)
+    default = catalogue()["pilot-prv-dn50"].params["pilot_spring_preload_m"]
+    assert net.cards["V"].params["pilot_spring_preload_m"] != pytest.approx(default)
+    state = hydronet.steady(net)
+    assert abs(state.head["J_OUT"] - SETTING) < 1.5
+    assert hydronet.stability(net, "V", steady_state=state).stable
+    res = hydronet.Transient(net, dt=0.002, duration=5.0, steady_state=state).run()
+    q = res.flow["V"]
+    assert (q - q.iloc[0]).abs().max() < 1e-3 * q.iloc[0]
+
+
+def test_holds_the_outlet_against_an_inlet_drop(tmp_path):
+    """The inlet falls 15 m in 0.5 s; a fixed opening would pass the drop on to the outlet
+    (the demand is fixed, so its drop stays and the outlet falls 15 m); the pilot valve
+    opens and brings the outlet back within 1.5 m of where it was. (From 130 m instead of
+    150 m the same drop leaves only 10 m across the valve and it runs out of opening: the
+    outlet then falls 7 m; the card holds about 11 L/s with 25 m to spare, not with 10.)"""
+    net = _branch(tmp_path)
+    state = hydronet.steady(net)
+    sim = hydronet.Transient(net, dt=0.002, duration=4.0, steady_state=state)
+    sim.head_schedule("R_UP", [0.5, 1.0], [INLET, INLET - 15.0])
+    res = sim.run()
+    outlet = res.head["J_OUT"]
+    opening = res.pilot["V"]["opening"]
+    assert opening.iloc[-1] > opening.iloc[0]
+    assert abs(outlet.loc[3.0:].mean() - state.head["J_OUT"]) < 1.5
+    assert np.isfinite(outlet.to_numpy()).all()
+
+
+def test_a_setting_the_spring_cannot_hold_is_refused(tmp_path):
+    """Setting 2 m: the 40 N/mm pilot spring would need a negative preload."""
+    net = _branch(tmp_path, setting=SETTING)
+    with pytest.raises(hydronet.InputError, match="setting"):
+        net.valves.loc["V", "setting"] = 2.0
+        assign(net, "V", "pilot-prv-dn50")
