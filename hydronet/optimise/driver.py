@@ -205,7 +205,10 @@ def _optimise(study: Study, loc: _Location, records: dict, rnd: int,
     res = minimize(OnSurrogate(), algorithm, ("n_gen", generations),
                    seed=study.seed + rnd, verbose=False)
     pop_x = np.asarray(res.pop.get("X"), float)
-    pop_x, unique = np.unique(np.round(pop_x, 10), axis=0, return_index=True)
+    span = bounds[:, 1] - bounds[:, 0]  # designs closer than 1e-6 of the box are one
+    _, unique = np.unique(np.round((pop_x - bounds[:, 0]) / span, 6), axis=0,
+                          return_index=True)
+    pop_x = pop_x[np.sort(unique)]
     pred = model.predict(pop_x)
     rows = pareto.non_dominated(pred[:, :n_obj], pred[:, n_obj:] if Y.shape[1] > n_obj
                                 else None)

@@ -34,7 +34,8 @@ from hydronet.errors import InputError
 from hydronet.optimise.study import Study
 from hydronet.units import m3_per_s_to_t_per_h, mpa_to_head
 
-SERIES_POINTS = 400  # the valve flow of a transient run is kept at about this many points
+SERIES_POINTS = 2000  # the valve flow of a transient run is kept at about this many points
+#                      (enough not to alias a pilot valve's tens-of-hertz oscillations)
 _NETWORKS: dict = {}  # per-process cache of loaded networks: (path, wave speed) -> Network
 
 
