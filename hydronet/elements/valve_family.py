@@ -128,6 +128,16 @@ SCHEMA.update(_pilot_schema())
 PILOT_MODELS = ("pilot_fcv", "pilot_prv")
 
 
+def _device_schema() -> dict:
+    from hydronet.elements import surge_devices
+
+    return dict(surge_devices.CARD_KEYS)
+
+
+SCHEMA.update(_device_schema())  # surge devices at nodes (hydronet.elements.surge_devices)
+DEVICE_MODELS = tuple(_device_schema())
+
+
 def curve_of(model: str, params: dict) -> ValveCurve:
     """The τ(s) curve of a validated card's parameters."""
     if model in TABLE_MODELS:

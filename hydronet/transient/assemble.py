@@ -438,6 +438,36 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
                 vapour_gauge_head=np.float64(hv_gauge))
 
 
+def device_arrays(net: Network, model: Model, devices: list, dt: float) -> dict:
+    """The packed arrays of the surge devices at nodes (``devices``: (node, kind, params)
+    as collected by ``Transient.add_*``), built at rest on the steady heads; empty arrays
+    without devices. A device node gets no cavity model."""
+    from hydronet.elements import surge_devices as sd_law
+
+    a = model.arrays
+    n_sd = np.full(a["n_type"].shape[0], -1, np.int64)
+    kinds, nodes, pars, states = [], [], [], []
+    for m, (node, kind, params) in enumerate(devices):
+        i = model.node_index[node]
+        where = f"{net.name}: {kind} at node {node!r}"
+        try:
+            par, st = sd_law.build(kind, params, float(a["n_H"][i]), float(a["n_z"][i]), dt,
+                                   where)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        n_sd[i] = m
+        kinds.append(sd_law.KINDS[kind])
+        nodes.append(i)
+        pars.append(par)
+        states.append(st)
+        if a["x_mode"][1] != K.NO_CAVITY:
+            a["nv"][i, :] = 0.0
+            a["nv"][i, K.NV_HV] = -np.inf
+    return dict(n_sd=n_sd, sd_kind=np.array(kinds, np.int64), sd_node=np.array(nodes, np.int64),
+                sd_par=np.array(pars).reshape(-1, sd_law.N_PAR),
+                sd_st=np.array(states).reshape(-1, sd_law.N_STATE))
+
+
 def _pipe_end_elevations(z: np.ndarray, reservoir: np.ndarray, start: int, end: int
                          ) -> tuple[float, float]:
     """Elevations [m] of a pipe's ends for its vapour head. EPANET gives a reservoir only

@@ -28,6 +28,7 @@ from hydronet.elements import pilot_valve as pilot
 from hydronet.elements.cavity import dgcm_junction, dgcm_section, dvcm_section
 from hydronet.elements.junction import junction_head, orifice, tank_head
 from hydronet.elements.pump import pump_head, pump_torque
+from hydronet.elements.surge_devices import device_commit, device_flow, gas_head_of
 from hydronet.elements.unsteady_friction import brunone_loss
 from hydronet.elements.valve import head_loss, resistance
 
@@ -138,14 +139,16 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                   d_type, d_lu, d_ld, d_k, d_cv, d_cvs, d_Q, d_QR, d_HR, d_alpha, d_beta,
                   d_tripped, d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime, d_cstart,
                   d_kfull, d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f,
-                  cmode, psi, nv):
+                  cmode, psi, nv, n_sd, sd_kind, sd_par, sd_st, sd_lo, sd_hi):
     """Newton solve of one cluster of nodes joined by devices; writes heads, flows, speeds.
 
     Unknowns: the head of every cluster node, then every device's flow, then every
     device's speed ratio (a trivial identity for non-pumps). Returns True on convergence.
     With a cavity model (``cmode``): a junction pinned at vapour (DVCM, nv[g, NV_FIX]) is
     held at its vapour head; a DGCM junction's free gas adds (C3/(H - H_v) - E)/(ψ dt) to
-    its continuity.
+    its continuity. A junction with a surge device (n_sd[g] ≥ 0) loses the device's flow;
+    its head is kept within the bracket [sd_lo, sd_hi] its residual's signs give (a relief
+    valve's flow is convex, then concave in the head: plain Newton steps can cycle).
     """
     n0 = c_noff[c]
     nn = c_noff[c + 1] - n0
@@ -160,6 +163,9 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
         x[nn + nd + j] = d_alpha[d]
     for _ in range(4):  # check-valve state passes
         converged = False
+        for i in range(nn):
+            sd_lo[i] = -np.inf
+            sd_hi[i] = np.inf
         for _it in range(60):
             for i in range(n):
                 f[i] = 0.0
@@ -182,6 +188,11 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                     qo, dqo = orifice(h - n_z[g], n_ko[g])
                     f[i] = n_Cn[g] - n_S[g] * h - n_qd[g] - qo - n_qx[g]
                     a[i, i] = -n_S[g] - dqo
+                    if n_sd[g] >= 0:
+                        m = n_sd[g]
+                        qs, dqs = device_flow(sd_kind[m], h, sd_par[m], sd_st[m], dt)
+                        f[i] -= qs
+                        a[i, i] -= dqs
                     if cmode == DGCM:
                         y = max(h - nv[g, NV_HV], GAS_HEAD_FLOOR)
                         pdt = psi * dt
@@ -239,6 +250,12 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                         a[rq, iu] += 1.0
                         a[rq, idn] -= 1.0
                         a[rq, rq] = -dloss
+            for i in range(nn):  # a device node's continuity falls with its head: bracket it
+                if n_sd[c_nodes[n0 + i]] >= 0:
+                    if f[i] > 0.0:
+                        sd_lo[i] = max(sd_lo[i], x[i])
+                    else:
+                        sd_hi[i] = min(sd_hi[i], x[i])
             for i in range(n):
                 f[i] = -f[i]
             if not gauss_solve(a, f, n):
@@ -246,6 +263,11 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
             done = True
             for i in range(n):
                 x[i] += f[i]
+                if (i < nn and n_sd[c_nodes[n0 + i]] >= 0 and not sd_lo[i] < x[i] < sd_hi[i]
+                        and sd_lo[i] > -np.inf and sd_hi[i] < np.inf):  # bisect its bracket
+                    mid = 0.5 * (sd_lo[i] + sd_hi[i])
+                    f[i] = mid - (x[i] - f[i])  # the step actually taken
+                    x[i] = mid
                 if cmode == DGCM and i < nn:  # free gas: stay above the vapour head
                     hv = nv[c_nodes[n0 + i], NV_HV]
                     if x[i] - hv < GAS_HEAD_FLOOR:
@@ -320,14 +342,16 @@ def advance(step0, n_steps, dt,
             s_off, s_t, s_v,
             rec_every, rec_nodes, rec_pipes, rec_devs, rec_H, rec_Qs, rec_Qe, rec_Qd, rec_A,
             rec_out, rec_pilot, err,
-            x_mode, x_par, p_uf, w_e, w_g, w_y, w_yu, pt, pt_t, nv, nv_t, rec_cav):
+            x_mode, x_par, p_uf, w_e, w_g, w_y, w_yu, pt, pt_t, nv, nv_t, rec_cav,
+            n_sd, sd_kind, sd_node, sd_par, sd_st, rec_sd):
     """Advance the whole network ``n_steps`` steps from step index ``step0``.
 
     State arrays are updated in place; on return the current state is in H, Q (the
     scratch buffers Hn, Qn are swapped internally). ``err`` receives (code, step,
     element index); the return value is the code. ``x_mode`` ... ``rec_cav`` carry the
     unsteady friction and cavity models (packed arrays described at the end of this
-    module); with x_mode = (0, 0) they are not touched.
+    module); with x_mode = (0, 0) they are not touched. ``n_sd`` ... ``rec_sd`` carry the
+    surge devices at nodes (``hydronet.elements.surge_devices``; none: empty arrays).
     """
     n_nodes = n_type.shape[0]
     n_dev = d_type.shape[0]
@@ -343,6 +367,8 @@ def advance(step0, n_steps, dt,
     psi = x_par[0]
     h_save = np.zeros(c_size)
     al_save = np.zeros(c_size)
+    sd_lo = np.zeros(c_size)
+    sd_hi = np.zeros(c_size)
     for step in range(step0, step0 + n_steps):
         t = (step + 1) * dt
         # time-dependent inputs
@@ -425,6 +451,9 @@ def advance(step0, n_steps, dt,
         if cmode != NO_CAVITY:
             cavity_junctions(cmode, psi, dt, n_type, n_cluster, n_S, n_z, n_qd, n_ko, n_H,
                              n_Cn, n_out, nv)
+        if sd_kind.shape[0] > 0:
+            device_junctions(dt, n_cluster, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_out, sd_kind,
+                             sd_node, sd_par, sd_st)
         for c in range(n_clusters):
             if cmode == DVCM:  # a cluster may be solved again: keep its previous state
                 for i in range(c_noff[c + 1] - c_noff[c]):
@@ -436,7 +465,7 @@ def advance(step0, n_steps, dt,
                                d_QR, d_HR, d_alpha, d_beta, d_tripped, d_alpha_set,
                                d_kspeed, d_tab, wh, wb, d_ctime, d_cstart, d_kfull,
                                d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f,
-                               cmode, psi, nv)
+                               cmode, psi, nv, n_sd, sd_kind, sd_par, sd_st, sd_lo, sd_hi)
             if ok and cmode != NO_CAVITY:
                 for _pass in range(2 * (c_noff[c + 1] - c_noff[c]) + 2):
                     if cmode == DGCM or not cavity_cluster(
@@ -452,7 +481,8 @@ def advance(step0, n_steps, dt,
                                        d_cvs, d_Q, d_QR, d_HR, d_alpha, d_beta, d_tripped,
                                        d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime,
                                        d_cstart, d_kfull, d_koff, n_qx, c_noff, c_nodes,
-                                       c_doff, c_devs, a, x, f, cmode, psi, nv)
+                                       c_doff, c_devs, a, x, f, cmode, psi, nv, n_sd,
+                                       sd_kind, sd_par, sd_st, sd_lo, sd_hi)
                     if not ok:
                         break
                 if ok:
@@ -470,6 +500,8 @@ def advance(step0, n_steps, dt,
         for d in range(n_dev):
             if d_type[d] == PUMP and d_tripped[d] == 1:
                 d_beta[d] = pump_torque(d_alpha[d], d_Q[d] / d_QR[d], wb, d_tab[d])[0]
+        for m in range(sd_kind.shape[0]):
+            device_commit(sd_kind[m], n_H[sd_node[m]], sd_par[m], sd_st[m], dt)
         for i in range(n_nodes):
             h = n_H[i]
             if not abs(h) < HEAD_LIMIT:
@@ -539,6 +571,10 @@ def advance(step0, n_steps, dt,
             if cmode != NO_CAVITY:
                 for j in range(rec_nodes.shape[0]):
                     rec_cav[row, j] = nv[rec_nodes[j], NV_VOL]
+            for m in range(sd_kind.shape[0]):
+                rec_sd[row, m, 0] = sd_st[m, 0]
+                rec_sd[row, m, 1] = sd_st[m, 1]
+                rec_sd[row, m, 2] = gas_head_of(sd_kind[m], sd_par[m], sd_st[m])
         Ha, Hb = Hb, Ha
         Qa, Qb = Qb, Qa
         flipped = not flipped
@@ -722,8 +758,8 @@ def cavity_junctions(cmode, psi, dt, n_type, n_cluster, n_S, n_z, n_qd, n_ko, n_
                      n_out, nv):
     """Cavities at junctions joined only by pipes (their liquid head already in n_H)."""
     for i in range(n_type.shape[0]):
-        if n_cluster[i] >= 0 or n_type[i] != JUNCTION:
-            continue
+        if n_cluster[i] >= 0 or n_type[i] != JUNCTION or nv[i, NV_HV] == -np.inf:
+            continue  # (a node with a surge device has no cavity model)
         hv = nv[i, NV_HV]
         if cmode == DVCM:
             if nv[i, NV_VOL] > 0.0 or n_H[i] < hv:
@@ -802,3 +838,38 @@ def cavity_node_tally(n_type, nv, nv_t):
             nv[i, NV_MAX] = v
         if v > nv[i, NV_VT]:
             nv_t[i] += 1
+
+
+# ---------------------------------------------------------------- surge devices
+
+
+@njit(cache=True)
+def device_junctions(dt, n_cluster, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_out, sd_kind, sd_node,
+                     sd_par, sd_st):
+    """Heads of pipe-only junctions with a surge device: Cn - S H - q_d - q_o(H) - q_s(H) = 0,
+    decreasing in H; Newton from the device-free head, bisection if it leaves the bracket."""
+    for m in range(sd_kind.shape[0]):
+        i = sd_node[m]
+        if n_cluster[i] >= 0:
+            continue
+        h = n_H[i]
+        lo = -HEAD_LIMIT
+        hi = HEAD_LIMIT
+        for _ in range(100):
+            qo, dqo = orifice(h - n_z[i], n_ko[i])
+            qs, dqs = device_flow(sd_kind[m], h, sd_par[m], sd_st[m], dt)
+            g = n_Cn[i] - n_S[i] * h - n_qd[i] - qo - qs
+            if g > 0.0:
+                lo = h
+            else:
+                hi = h
+            h_new = h + g / (n_S[i] + dqo + dqs)
+            if not lo < h_new < hi:
+                h_new = 0.5 * (lo + hi)
+            if abs(h_new - h) <= 1e-11 * (1.0 + abs(h)):
+                h = h_new
+                break
+            h = h_new
+        qo, _ = orifice(h - n_z[i], n_ko[i])
+        n_H[i] = h
+        n_out[i] = n_qd[i] + qo

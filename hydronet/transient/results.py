@@ -47,6 +47,10 @@ class Results:
                            the time at vapour pressure (DGCM: while the gas volume exceeds
                            ten times its volume at atmospheric pressure); pipe_envelope
                            over each pipe's points, with x_cavity_max and x_t_vapour
+    surge : DataFrame      time [s] x (device node, quantity) of the surge devices: flow
+                           into the device [m³/s]; tanks: level (surface head) [m]; air
+                           vessels: gas_volume [m³] and gas_head (absolute) [m]; relief
+                           valves: opening [-]
     """
 
     head: pd.DataFrame
@@ -60,6 +64,7 @@ class Results:
     stats: dict
     settings: dict = field(default_factory=dict)
     cavity: pd.DataFrame = field(default_factory=pd.DataFrame)
+    surge: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     @classmethod
     def from_run(cls, sim, model, rec: dict, stats: dict) -> Results:
@@ -104,7 +109,7 @@ class Results:
         return cls(head=head, flow=flow, flow_end=flow_end, outflow=outflow,
                    pump_speed=pump_speed, pilot=pilot, envelope=envelope,
                    pipe_envelope=pipe_envelope, stats=stats, settings=settings,
-                   cavity=cavity)
+                   cavity=cavity, surge=_surge_table(rec, times))
 
     def to_parquet(self, folder: str | Path) -> Path:
         """Write every table as Parquet and ``settings.json`` (settings + stats) to
@@ -124,7 +129,7 @@ class Results:
         tmp = Path(tempfile.mkdtemp(prefix=".hydronet-", dir=folder.parent))
         try:
             for name in ("head", "flow", "flow_end", "outflow", "pump_speed", "pilot",
-                         "envelope", "pipe_envelope", "cavity"):
+                         "envelope", "pipe_envelope", "cavity", "surge"):
                 frame: pd.DataFrame = getattr(self, name)
                 frame = frame.copy()
                 if isinstance(frame.columns, pd.MultiIndex):
@@ -190,6 +195,25 @@ def _node_envelope(net, model, dt: float) -> pd.DataFrame:
                             pressure_min=hmin - z, t_head_max=tmax, t_head_min=tmin,
                             t_pressure_max=tmax, t_pressure_min=tmin), index=net.nodes.index)
     return env
+
+
+SURGE_QUANTITIES = {"surge_tank": ("flow", "level"), "one_way_tank": ("flow", "level"),
+                    "air_vessel": ("flow", "gas_volume", "gas_head"),
+                    "relief_valve": ("flow", None, "opening")}
+
+
+def _surge_table(rec: dict, times: pd.Index) -> pd.DataFrame:
+    """The surge devices' recorded flow, level / gas volume and gas head / opening."""
+    columns = {}
+    for m, (node, kind) in enumerate(zip(rec.get("sd_nodes", []), rec.get("sd_kinds", []),
+                                         strict=True)):
+        for c, name in enumerate(SURGE_QUANTITIES[kind]):
+            if name is not None:
+                columns[(node, name)] = rec["sd"][:, m, c]
+    table = pd.DataFrame(columns, index=times)
+    if columns:
+        table.columns = pd.MultiIndex.from_tuples(table.columns, names=["node", "quantity"])
+    return table
 
 
 def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.DataFrame

@@ -10,11 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydronet.elements import valve as valve_law
+from hydronet.elements.surge_devices import gas_head_of
 from hydronet.errors import InputError, SimulationError
 from hydronet.network.model import Network
 from hydronet.steady import SteadyState, steady
 from hydronet.transient import kernels as K
-from hydronet.transient.assemble import Model, assemble, check_models
+from hydronet.transient.assemble import Model, assemble, check_models, device_arrays
 from hydronet.transient.events import Schedules, check_series, check_time, ramp, with_initial
 from hydronet.transient.grid import DEFAULT_TOLERANCE, Grid, make_grid
 from hydronet.transient.results import Results
@@ -112,6 +113,7 @@ class Transient:
         self._demands: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._bursts: dict[str, tuple[float, float, float]] = {}
         self._record_nodes: list[str] | None = None
+        self._surge: list[tuple[str, str, dict]] = []  # (node, device kind, parameters)
         self._record_links: list[str] | None = None
         self.events: list[dict] = []
 
@@ -184,6 +186,71 @@ class Transient:
                                 duration=float(duration), coeff=float(coeff)))
         return self
 
+    # ---------------------------------------------------------------- surge devices
+    def add_surge_tank(self, node: str, area: float | None = None, card: str | None = None,
+                       **params) -> Transient:
+        """An open surge tank (standpipe) of plan ``area`` [m²] at junction ``node``, its
+        surface at the steady head; optional ``connection_diameter_m`` with
+        ``inflow_loss_coefficient`` / ``outflow_loss_coefficient`` (K), or a ``card`` of
+        model surge_tank (keys of ``elements.surge_devices.CARD_KEYS``)."""
+        return self._add_device("surge_tank", node, card, dict(params, area_m2=area))
+
+    def add_one_way_tank(self, node: str, level: float, area: float | None = None,
+                         depth: float | None = None, card: str | None = None,
+                         **params) -> Transient:
+        """A one-way (feed) tank at junction ``node``: surface elevation ``level`` [m] below
+        the steady head, plan ``area`` [m²], water ``depth`` [m]; it feeds the line through
+        a check valve while the line's head is below its surface."""
+        return self._add_device("one_way_tank", node, card,
+                                dict(params, level_m=level, area_m2=area, depth_m=depth))
+
+    def add_air_vessel(self, node: str, volume: float | None = None,
+                       gas_volume: float | None = None, area: float | None = None,
+                       exponent: float | None = None, card: str | None = None,
+                       **params) -> Transient:
+        """A closed air vessel at junction ``node``: total ``volume`` [m³], ``gas_volume``
+        [m³] at the steady head, plan ``area`` [m²], polytropic ``exponent`` n
+        (p ∀^n = const; 1.2 is usual), bottom at the node's elevation (``bottom_m`` to
+        change it); inlet losses as for :meth:`add_surge_tank`."""
+        return self._add_device("air_vessel", node, card, dict(
+            params, volume_m3=volume, gas_volume_m3=gas_volume, area_m2=area,
+            polytropic_exponent=exponent))
+
+    def add_relief_valve(self, node: str, set_pressure: float | None = None,
+                         capacity: float | None = None, overpressure: float | None = None,
+                         opening_time: float | None = None, closing_time: float | None = None,
+                         card: str | None = None) -> Transient:
+        """A pressure-relief valve to atmosphere at junction ``node``: opens above
+        ``set_pressure`` [m gauge], fully at set × (1 + ``overpressure``), where it passes
+        ``capacity`` [m³/s]; its opening moves at most 1/``opening_time`` (1/
+        ``closing_time``) per second [s]."""
+        return self._add_device("relief_valve", node, card, dict(
+            set_pressure_m=set_pressure, capacity_m3s=capacity,
+            full_open_overpressure=overpressure, opening_time_s=opening_time,
+            closing_time_s=closing_time))
+
+    def _add_device(self, kind: str, node: str, card: str | None, params: dict) -> Transient:
+        from hydronet.network.catalogue import catalogue
+
+        what = f"add_{kind}({node!r})"
+        self._require_node(node, what, ("junction",))
+        if any(n == node for n, _, _ in self._surge):
+            raise InputError(f"{what}: node {node!r} already has a surge device")
+        given = {k: v for k, v in params.items() if v is not None}
+        site = {k: given.pop(k) for k in ("level_m", "bottom_m") if k in given}
+        if card is not None:
+            cards = catalogue()
+            if card not in cards or cards[card].model != kind:
+                raise InputError(f"{what}: {card!r} is not a {kind} card of the catalogue")
+            merged = cards[card].with_overrides(given, what).params
+        else:
+            from hydronet.network.catalogue import _validate
+
+            merged = _validate(kind, kind, given, what)
+        self._surge.append((node, kind, {**merged, **site}))
+        self.events.append(dict(event=f"add_{kind}", node=node, card=card, **merged, **site))
+        return self
+
     def record(self, nodes=None, links=None) -> Transient:
         """Record only these nodes and links (None: all; [] none). Envelopes cover all."""
         if nodes is not None:
@@ -210,6 +277,7 @@ class Transient:
                          self.friction, self.cavitation, self.temperature, self.gas_fraction,
                          self.cavity_psi, self.duration)
         arrays = model.arrays
+        arrays.update(device_arrays(self.net, model, self._surge, self.dt))
         packed = self._schedules(model).packed()
         n_steps = int(round(self.duration / self.dt))
         rec = self._recording(model, n_steps)
@@ -238,7 +306,8 @@ class Transient:
                 self.record_every, rec["nodes"], rec["pipes"], rec["devs"], rec["H"],
                 rec["Qs"], rec["Qe"], rec["Qd"], rec["A"], rec["out"], rec["pilot"], err,
                 a["x_mode"], a["x_par"], a["p_uf"], a["w_e"], a["w_g"], a["w_y"], a["w_yu"],
-                a["pt"], a["pt_t"], a["nv"], a["nv_t"], rec["cav"])
+                a["pt"], a["pt_t"], a["nv"], a["nv_t"], rec["cav"],
+                a["n_sd"], a["sd_kind"], a["sd_node"], a["sd_par"], a["sd_st"], rec["sd"])
 
         advance(0, 0)  # compiles (or loads the cache) outside the timed run phase
         setup_s = time.perf_counter() - t_setup
@@ -397,6 +466,12 @@ class Transient:
         rec["A"][0] = a["d_alpha"][dev_idx]
         if self.cavitation:
             rec["cav"][0] = a["nv"][node_idx, K.NV_VOL]
+        rec["sd"] = np.zeros((rows, len(self._surge), 3))
+        rec["sd"][0, :, :2] = a["sd_st"][:, :2]
+        rec["sd_nodes"] = [n for n, _, _ in self._surge]
+        rec["sd_kinds"] = [k for _, k, _ in self._surge]
+        for m in range(len(self._surge)):
+            rec["sd"][0, m, 2] = gas_head_of(a["sd_kind"][m], a["sd_par"][m], a["sd_st"][m])
         for j, did in enumerate(model.pilot_ids):
             if did in devs:
                 rec["Qd"][0, devs.index(did)] += a["pilot_side"][j, 0]
