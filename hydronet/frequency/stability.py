@@ -44,6 +44,8 @@ class Stability:
     @property
     def verdict(self) -> str:
         """One line for people."""
+        if len(self.poles) == 0:
+            return "stable: no closed-loop pole found in the searched band"
         if self.stable:
             return (f"stable: least-damped mode {self.frequency_hz:.2f} Hz, damping ratio "
                     f"{self.damping_ratio:.3f}, decays at {-self.growth_rate:.2f} 1/s")
