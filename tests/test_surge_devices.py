@@ -234,3 +234,58 @@ def test_bad_device_input(tmp_path):
                           opening_time=0.0, closing_time=0.0)
     with pytest.raises(InputError, match="set pressure"):
         sim2.run()
+
+
+def _hump_line(tmp_path):
+    """The pump line of test_pumps with its mid-point M raised to 42 m (5 m of pressure)."""
+    body = """
+[JUNCTIONS]
+S 0 0
+J1 0 0
+M 42 0
+[RESERVOIRS]
+R1 10
+R2 45
+[PIPES]
+P0 R1 S 10 400 0.05 0 Open
+P1 J1 M 1000 400 0.05 0 Open
+P2 M R2 1000 400 0.05 0 Open
+[PUMPS]
+PU1 S J1 HEAD C1
+[CURVES]
+C1 100 50
+"""
+    path = write_inp(tmp_path, "hump", body)
+    path.with_suffix(".toml").write_text(
+        "[pumps.PU1]\ninertia_kg_m2 = 1.5\nrated_speed_rpm = 1480.0\nefficiency = 0.8\n")
+    return hydronet.load(path, wave_speed=1000.0)
+
+
+def test_air_valve_admits_air_and_obeys_its_laws(tmp_path):
+    """Pump trip: without protection the summit M falls 39 m below atmospheric (the column
+    would part); an air valve there (50 mm inflow, 5 mm outflow orifice, Cd 0.6) holds it
+    above -1.5 m. At every step the trapped air obeys p ∀ = m R T (1e-9) and its mass
+    grows by dt·ṁ(p) of the isentropic orifice law at the step's pressure (1e-9)."""
+    from hydronet.units import RHO_WATER
+
+    net = _hump_line(tmp_path)
+    results = []
+    for valve in (False, True):
+        sim = hydronet.Transient(net, dt=0.002, duration=6.0)
+        sim.trip_pump("PU1", at=0.5)
+        if valve:
+            sim.add_air_valve("M", inflow_diameter=0.05, outflow_diameter=0.005,
+                              discharge_coefficient=0.6)
+        results.append(sim.run())
+    bare, res = results
+    assert (bare.head["M"] - 42.0).min() < -30.0
+    assert (res.head["M"] - 42.0).min() > -1.5
+    p = (RHO_WATER * G * (res.head["M"] - 42.0) + sd.P_ATM).to_numpy()
+    vol = res.surge[("M", "air_volume")].to_numpy()
+    mass = res.surge[("M", "air_mass")].to_numpy()
+    assert mass.max() > 0.1  # a real pocket (kg of air)
+    np.testing.assert_allclose(p * vol, mass * sd.R_AIR * 293.15, rtol=1e-9, atol=1e-12)
+    ca_in, ca_out = 0.6 * math.pi * 0.05**2 / 4, 0.6 * math.pi * 0.005**2 / 4
+    inflow = np.array([sd.air_mass_flow(pk, ca_in, ca_out, 293.15) for pk in p[1:]])
+    expected = np.maximum(mass[:-1] + 0.002 * inflow, 0.0)
+    np.testing.assert_allclose(mass[1:], expected, rtol=1e-9, atol=1e-12)

@@ -16,6 +16,12 @@ undamped device conserves its energy:
     H = z_b + (∀_tot - ∀)/A_v + h_abs - H_atm + k q|q|,   h_abs ∀^n = C,   d∀/dt = -q,
     h_abs the gas's absolute pressure head, n the polytropic exponent (1 isothermal,
     1.4 adiabatic air; 1.2 the usual design value).
+``air_valve`` (air admission and release, Wylie & Streeter 1993, ch. 3): below atmospheric
+    pressure air enters through the inflow orifice (C A)_in, above it leaves through the
+    smaller outflow orifice (C A)_out, both isentropic (subsonic, or choked beyond the
+    critical ratio 0.528); the trapped air obeys p ∀ = m R T (isothermal, T the air
+    temperature) and displaces water, d∀/dt = -q; it shuts (q = 0) once no air is left and
+    the pressure is not below atmospheric. Backward Euler: m_new = m + dt ṁ(p_new).
 ``relief_valve`` to atmosphere: q = k_rv τ sqrt(H - z) with the opening τ ∈ [0, 1] following
     (p - p_set)/(p_full - p_set) (a spring-loaded disc, implicit in the step's pressure) but
     moving at most dt/T_open (dt/T_close) per step; k_rv = Q_rated / sqrt(p_full) (the
@@ -32,11 +38,16 @@ import math
 import numpy as np
 from numba import njit
 
-SURGE_TANK, ONE_WAY_TANK, AIR_VESSEL, RELIEF_VALVE = 0, 1, 2, 3
+from hydronet.units import RHO_WATER, G
+
+SURGE_TANK, ONE_WAY_TANK, AIR_VESSEL, RELIEF_VALVE, AIR_VALVE = 0, 1, 2, 3, 4
 KINDS = {"surge_tank": SURGE_TANK, "one_way_tank": ONE_WAY_TANK, "air_vessel": AIR_VESSEL,
-         "relief_valve": RELIEF_VALVE}
+         "relief_valve": RELIEF_VALVE, "air_valve": AIR_VALVE}
 N_PAR, N_STATE = 8, 4
-Q, LEVEL, TAU = 0, 1, 2  # state columns; LEVEL is H_t (tanks) or the gas volume (vessel)
+Q, LEVEL, TAU = 0, 1, 2  # state columns; LEVEL is H_t (tanks) or the gas volume (vessel,
+#                          air valve), TAU a relief valve's opening or an air valve's air mass
+R_AIR = 287.1  # J/(kg K)
+P_ATM = 101_325.0  # Pa
 H_ATM = 10.33  # m: standard atmosphere as head of water at 20 °C (101325 Pa / (ρ g))
 RELIEF_BAND = 0.02  # relief valve: its opening's corners are rounded over ±2 % of the span
 
@@ -57,6 +68,15 @@ def air_vessel_params(gas_constant: float, exponent: float, area: float, bottom:
     volume [m³], inlet losses into / out of the vessel [s²/m⁵]."""
     par = np.zeros(N_PAR)
     par[:7] = gas_constant, exponent, area, bottom, volume, loss_in, loss_out
+    return par
+
+
+def air_valve_params(ca_in: float, ca_out: float, elevation: float,
+                     temperature: float = 293.15) -> np.ndarray:
+    """Air valve: (C A) of the inflow and outflow orifices [m²], elevation [m], air
+    temperature [K]."""
+    par = np.zeros(N_PAR)
+    par[:4] = ca_in, ca_out, elevation, temperature
     return par
 
 
@@ -130,6 +150,8 @@ def device_flow(kind, h, par, st, dt):
         return _tank_flow(h, par, st, dt, True)
     if kind == AIR_VESSEL:
         return _vessel_flow(h, par, st, dt)
+    if kind == AIR_VALVE:
+        return _air_valve_flow(h, par, st, dt)
     tau, dtau = _relief_opening(h, par, st, dt)
     p = h - par[5]
     if tau <= 0.0 or p <= 0.0:
@@ -177,6 +199,10 @@ def device_commit(kind, h, par, st, dt):
         st[LEVEL] += dt / (2.0 * par[0]) * (q + st[Q])
     elif kind == AIR_VESSEL:
         st[LEVEL] -= 0.5 * dt * (q + st[Q])
+    elif kind == AIR_VALVE:
+        mass, vol = _air_state(h, par, st, dt)
+        st[TAU] = mass
+        st[LEVEL] = vol
     else:  # relief valve: the opening of this step
         st[TAU] = _relief_opening(h, par, st, dt)[0]
     st[Q] = q
@@ -188,9 +214,50 @@ def gas_head_of(kind, par, st):
     for tanks (recorded beside the flow and the level or gas volume)."""
     if kind == AIR_VESSEL:
         return par[0] / st[LEVEL] ** par[1]
-    if kind == RELIEF_VALVE:
+    if kind in (RELIEF_VALVE, AIR_VALVE):
         return st[TAU]
     return 0.0
+
+
+@njit(cache=True)
+def air_mass_flow(p, ca_in, ca_out, temperature):
+    """Air mass flow [kg/s] into an air valve (negative: out) at absolute pressure p [Pa]
+    in the pipe, for orifices (C A) [m²] and air at ``temperature`` [K] (Wylie & Streeter
+    1993, ch. 3, the air-inlet valve: isentropic nozzle flow, choked beyond the ratio 0.528)."""
+    rt = R_AIR * temperature
+    if p < P_ATM:
+        if p > 0.528 * P_ATM:
+            r = p / P_ATM
+            return ca_in * math.sqrt(7.0 * P_ATM * (P_ATM / rt) * (r**1.4286 - r**1.714))
+        return ca_in * 0.686 * P_ATM / math.sqrt(rt)
+    if p < P_ATM / 0.528:
+        r = P_ATM / p
+        return -ca_out * p * math.sqrt(7.0 / rt * max(r**1.4286 - r**1.714, 0.0))
+    return -ca_out * 0.686 * p / math.sqrt(rt)
+
+
+@njit(cache=True)
+def _air_state(h, par, st, dt):
+    """(mass [kg], volume [m³]) of an air valve's trapped air at the end of a step that
+    ends at node head h [m]."""
+    p = RHO_WATER * G * (h - par[2]) + P_ATM
+    if p <= 1.0:
+        p = 1.0
+    mass = st[TAU] + dt * air_mass_flow(p, par[0], par[1], par[3])
+    if mass <= 0.0:
+        return 0.0, 0.0
+    return mass, mass * R_AIR * par[3] / p
+
+
+@njit(cache=True)
+def _air_valve_flow(h, par, st, dt):
+    mass, vol = _air_state(h, par, st, dt)
+    if mass == 0.0 and st[LEVEL] == 0.0:
+        return 0.0, 0.0  # shut: no air, not below atmospheric
+    q = (st[LEVEL] - vol) / dt
+    eps = 1e-6 * (1.0 + abs(h))
+    _, vol2 = _air_state(h + eps, par, st, dt)
+    return q, (vol - vol2) / (eps * dt)
 
 
 # ---------------------------------------------------------------- frequency view
@@ -224,6 +291,8 @@ def nodal_admittance(omega, kind: str, area: float = 0.0, gas_volume: float = 0.
     if kind == "air_vessel":
         compliance = 1.0 / (1.0 / vessel_area + exponent * gas_head_abs / gas_volume)
         return 1.0 / (resistance + 1.0 / (jw * compliance))
+    if kind == "air_valve":  # shut at a steady pressure above atmospheric
+        return np.zeros_like(jw)
     if kind == "relief_valve":
         if not is_open or pressure <= 0.0:
             return np.zeros_like(jw)
@@ -248,6 +317,9 @@ CARD_KEYS = {
                    "gas_volume_m3": (float, 1.0e-5, 1.0e4, True),
                    "area_m2": (float, 1.0e-4, 1.0e3, True),
                    "polytropic_exponent": (float, 1.0, 1.4, True), **_LOSSES},
+    "air_valve": {"inflow_diameter_m": (float, 1.0e-3, 1.0, True),
+                  "outflow_diameter_m": (float, 1.0e-4, 1.0, True),
+                  "discharge_coefficient": (float, 0.1, 1.0, True)},
     "relief_valve": {"set_pressure_m": (float, 0.0, 1.0e4, True),
                      "capacity_m3s": (float, 1.0e-6, 100.0, True),
                      "full_open_overpressure": (float, 0.01, 1.0, True),
@@ -258,8 +330,6 @@ CARD_KEYS = {
 
 def loss_resistance(coefficient: float, diameter: float | None) -> float:
     """k = K/(2 g A²) [s²/m⁵] of a loss coefficient at a connection of ``diameter`` [m]."""
-    from hydronet.units import G
-
     if not coefficient:
         return 0.0
     if diameter is None:
@@ -299,6 +369,14 @@ def build(kind: str, params: dict, head: float, elevation: float, dt: float, whe
                              f"water level; give more gas volume")
         st[LEVEL] = gas
         return air_vessel_params(h_abs * gas**n, n, area, bottom, total, k_in, k_out), st
+    if kind == "air_valve":
+        cd = params["discharge_coefficient"]
+        ca_in = cd * math.pi * params["inflow_diameter_m"] ** 2 / 4.0
+        ca_out = cd * math.pi * params["outflow_diameter_m"] ** 2 / 4.0
+        if head - elevation < 0.0:
+            raise ValueError(f"{where}: the steady pressure {head - elevation:.3f} m is "
+                             f"below atmospheric; the air valve would be open at rest")
+        return air_valve_params(ca_in, ca_out, elevation), st
     if kind == "relief_valve":
         p_set = params["set_pressure_m"]
         if head - elevation >= p_set:

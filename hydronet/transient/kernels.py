@@ -16,6 +16,11 @@ Node kinds: 0 junction, 1 reservoir, 2 tank, 3 inactive (no open link).
 Device kinds: 0 valve, 1 pump, 2 check valve, 3 pilot-operated valve (its internal state
 is advanced first, from the heads of the previous step, then it is an orifice of the
 resulting resistance plus the side flows of its control circuit).
+Surge devices (surge and one-way tanks, air vessels, air and relief valves;
+``hydronet.elements.surge_devices``) take a flow out of their junction within the node
+solve. Unsteady friction and cavity models run in separate kernels (end of this module).
+NB numba's cache does not see changes in the element modules these kernels call: after
+editing ``hydronet/elements/*.py`` touch this file (or clear its __pycache__).
 Return codes: 0 ok, 1 non-finite or runaway head at a node, 2 Newton failed in a cluster.
 """
 

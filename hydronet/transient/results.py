@@ -50,7 +50,7 @@ class Results:
     surge : DataFrame      time [s] x (device node, quantity) of the surge devices: flow
                            into the device [m³/s]; tanks: level (surface head) [m]; air
                            vessels: gas_volume [m³] and gas_head (absolute) [m]; relief
-                           valves: opening [-]
+                           valves: opening [-]; air valves: air_volume [m³], air_mass [kg]
     """
 
     head: pd.DataFrame
@@ -199,7 +199,8 @@ def _node_envelope(net, model, dt: float) -> pd.DataFrame:
 
 SURGE_QUANTITIES = {"surge_tank": ("flow", "level"), "one_way_tank": ("flow", "level"),
                     "air_vessel": ("flow", "gas_volume", "gas_head"),
-                    "relief_valve": ("flow", None, "opening")}
+                    "relief_valve": ("flow", None, "opening"),
+                    "air_valve": ("flow", "air_volume", "air_mass")}
 
 
 def _surge_table(rec: dict, times: pd.Index) -> pd.DataFrame:

@@ -216,6 +216,18 @@ class Transient:
             params, volume_m3=volume, gas_volume_m3=gas_volume, area_m2=area,
             polytropic_exponent=exponent))
 
+    def add_air_valve(self, node: str, inflow_diameter: float | None = None,
+                      outflow_diameter: float | None = None,
+                      discharge_coefficient: float | None = None,
+                      card: str | None = None) -> Transient:
+        """An air valve at junction ``node`` (at the node's elevation): admits air through
+        its inflow orifice of ``inflow_diameter`` [m] when the pressure falls below
+        atmospheric, lets it out through the ``outflow_diameter`` [m] orifice, with the
+        ``discharge_coefficient``; the trapped air is compressed isothermally."""
+        return self._add_device("air_valve", node, card, dict(
+            inflow_diameter_m=inflow_diameter, outflow_diameter_m=outflow_diameter,
+            discharge_coefficient=discharge_coefficient))
+
     def add_relief_valve(self, node: str, set_pressure: float | None = None,
                          capacity: float | None = None, overpressure: float | None = None,
                          opening_time: float | None = None, closing_time: float | None = None,
