@@ -163,8 +163,7 @@ def test_units_convert_at_the_edge(tmp_path):
     """The card's design in the study's units is the paper's Table 1 (K1 = 12.2 N/mm,
     K2 = 4 N/mm), and back to SI exactly (to 1e-12)."""
     study = load_study(write_study(tmp_path))
-    net = hydronet.load(study.network)
-    base = _baseline(study, net, "VA")
+    base = _baseline(study, "VA")
     assert base == pytest.approx({"K1_N_per_mm": 12.2, "K2_N_per_mm": 4.0}, rel=1e-12)
     assert study.to_si(base) == pytest.approx(
         {"main_spring_stiffness_N_per_m": 12200.0, "pilot_spring_stiffness_N_per_m": 4000.0},
@@ -192,19 +191,18 @@ def test_evaluation_overrides_a_copy_of_the_card(tmp_path):
     assert abs(q_stiff - q_soft) > 0.05  # t/h: the pilot spring sets the flow (paper §2.3)
 
 
-def test_spec_keys():
-    """Keys differ with the location, the design and the scenario, and repeat exactly."""
-    import tempfile
-    from pathlib import Path
-
-    with tempfile.TemporaryDirectory() as tmp:
-        study = load_study(write_study(Path(tmp)))
+def test_spec_keys(tmp_path):
+    """Keys differ with the location, the design, the scenario and the card's parameters,
+    and repeat exactly."""
+    study = load_study(write_study(tmp_path))
     d = {"K1_N_per_mm": 12.0, "K2_N_per_mm": 4.0}
     s0, s1 = study.scenarios
     keys = {problem.spec(study, "VA", d, s0)["key"], problem.spec(study, "VB", d, s0)["key"],
             problem.spec(study, "VA", d, s1)["key"],
             problem.spec(study, "VA", {**d, "K2_N_per_mm": 4.0000001}, s0)["key"]}
     assert len(keys) == 4
+    study.card_overrides = {"pilot_mass_kg": 0.25}  # a changed card is a new evaluation
+    assert problem.spec(study, "VA", d, s0)["key"] not in keys
     assert problem.spec(study, "VA", dict(d), s0)["key"] == problem.spec(study, "VA", d,
                                                                          s0)["key"]
 

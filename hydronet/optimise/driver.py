@@ -82,7 +82,7 @@ def run_study(study: Study | str | Path, out: str | Path, workers: int | None = 
     for link in links:
         loc = _Location(link)
         loc.designs = [dict(zip(names, map(float, row), strict=True))
-                       for row in doe[names].to_numpy()] + [_baseline(study, net, link)]
+                       for row in doe[names].to_numpy()] + [_baseline(study, link)]
         loc.labels = ["doe"] * len(doe) + ["baseline"]
         locations.append(loc)
     log(f"study {study.name}: {len(links)} location(s), {len(doe)} DOE designs x "
@@ -131,13 +131,9 @@ def _logger(progress: bool):
     return log
 
 
-def _baseline(study: Study, net, link: str) -> dict:
+def _baseline(study: Study, link: str) -> dict:
     """The card's own design at ``link`` in the variables' units."""
-    from hydronet.network.catalogue import catalogue
-
-    card = net.cards.get(link)
-    card = card if card is not None and card.id == study.card else catalogue()[study.card]
-    params = {**card.params, **study.card_overrides}
+    params = problem.base_card(study, link).params
     return {v.name: float(params[v.key]) / v.factor for v in study.variables}
 
 

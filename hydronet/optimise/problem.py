@@ -37,6 +37,7 @@ from hydronet.units import m3_per_s_to_t_per_h, mpa_to_head
 SERIES_POINTS = 2000  # the valve flow of a transient run is kept at about this many points
 #                      (enough not to alias a pilot valve's tens-of-hertz oscillations)
 _NETWORKS: dict = {}  # per-process cache of loaded networks: (path, wave speed) -> Network
+_CARDS: dict = {}  # per-process cache of base cards (see base_card)
 
 
 def resolve_locations(study: Study, net=None) -> list[str]:
@@ -72,11 +73,32 @@ def load_network(path: str, wave_speed: float):
     return _NETWORKS[key]
 
 
+def base_card(study: Study, location: str):
+    """The card the study designs at ``location``: the network's own card there if it is
+    the study's card (with its sidecar overrides), else the catalogue's, plus the study's
+    ``card_overrides``. Read once per process and location."""
+    from hydronet.network.catalogue import catalogue
+
+    key = (str(study.network), study.wave_speed, location, study.card,
+           json.dumps(study.card_overrides, sort_keys=True))
+    if key not in _CARDS:
+        net = load_network(str(study.network), study.wave_speed)
+        card = net.cards.get(location)
+        card = card if card is not None and card.id == study.card else \
+            catalogue()[study.card]
+        _CARDS[key] = card.with_overrides(study.card_overrides,
+                                          f"{study.path} [card_overrides]")
+    return _CARDS[key]
+
+
 def spec(study: Study, location: str, design: dict, scenario) -> dict:
-    """The plain-data description of one evaluation; ``spec["key"]`` is its hash."""
+    """The plain-data description of one evaluation; ``spec["key"]`` is its hash (of the
+    network file's content, the card's parameters, the location, the design and the
+    scenario: change any and the evaluation is run again)."""
+    card = base_card(study, location)
     out = dict(network=str(study.network), network_sha=study.network_sha,
-               wave_speed=study.wave_speed, card=study.card,
-               card_overrides=study.card_overrides, location=location,
+               wave_speed=study.wave_speed, card=card.id, model=card.model,
+               card_params=card.params, location=location,
                design={k: float(v) for k, v in design.items()},
                overrides=study.to_si(design), scenario=scenario.as_dict())
     text = json.dumps({k: v for k, v in out.items() if k not in ("network", "design")},
@@ -88,15 +110,13 @@ def spec(study: Study, location: str, design: dict, scenario) -> dict:
 def network_for(spec: dict):
     """A copy of the cached network with the design's card on the location and the
     scenario's reservoir heads (its wntr model is copied only when heads change)."""
-    from hydronet.network.catalogue import catalogue, set_to_setting
+    from hydronet.network.catalogue import Card, set_to_setting
 
     base = load_network(spec["network"], spec["wave_speed"])
     link = spec["location"]
     where = f"study card {spec['card']!r} on {link!r}"
-    current = base.cards.get(link)
-    card = current if current is not None and current.id == spec["card"] else \
-        catalogue()[spec["card"]]
-    overrides = {**spec["card_overrides"], **spec["overrides"]}
+    card = Card(spec["card"], spec["model"], dict(spec["card_params"]))
+    overrides = spec["overrides"]
     card = card.with_overrides(overrides, where)
     if card.model == "pilot_prv" and base.valves.at[link, "valve_type"] == "PRV" and \
             "pilot_spring_preload_m" not in overrides:  # the fitter sets it to the setting
