@@ -69,6 +69,15 @@ def _parser() -> argparse.ArgumentParser:
                     help="a burst at a junction; repeatable")
     ev.add_argument("--burst-start", type=float, default=1.0, help="[s]")
     ev.add_argument("--burst-duration", type=float, default=0.1, help="opening time [s]")
+    ph = surge.add_argument_group("physics and protection")
+    ph.add_argument("--friction", default="quasi-steady",
+                    choices=["quasi-steady", "none", "brunone", "zielke", "vardy-brown"])
+    ph.add_argument("--cavitation", default=None, choices=["dvcm", "dgcm"],
+                    help="column separation model (default: none)")
+    ph.add_argument("--temperature", type=float, default=20.0, help="water [°C]")
+    ph.add_argument("--device", metavar="NODE=CARD[,KEY=VALUE...]", action="append",
+                    default=[], help="a surge device from the catalogue at a junction, e.g. "
+                                     "J1=air-vessel-2m3,gas_volume_m3=0.8 (repeatable)")
     ev.add_argument("--coeff", type=float, default=0.01,
                     help="burst orifice coefficient [m³/s per √m]")
     surge.set_defaults(func=_surge)
@@ -151,7 +160,17 @@ def _surge(args) -> int:
     if not (args.close or args.open or args.trip or args.burst):
         raise hydronet.InputError("surge needs an event: --close, --open, --trip or --burst")
     sim = hydronet.Transient(net, dt=args.dt, duration=args.tend,
-                             demand_model=args.demand_model)
+                             demand_model=args.demand_model, friction=args.friction,
+                             cavitation=args.cavitation, temperature=args.temperature)
+    for spec in args.device:
+        node, _, rest = spec.partition("=")
+        card, *pairs = rest.split(",")
+        try:
+            params = {k: float(v) for k, v in (pair.split("=", 1) for pair in pairs)}
+        except ValueError:
+            raise hydronet.InputError(f"--device {spec!r}: expected NODE=CARD[,KEY=VALUE...] "
+                                      f"with numeric values") from None
+        sim.add_device(node, card, **params)
     for link in args.close:
         sim.close_valve(link, args.start, args.duration,
                         0.0 if args.final is None else args.final, args.law, args.exponent)
@@ -231,7 +250,12 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
           f"{env.at[low, 'pressure_min']:.1f} m at node {low} "
           f"(t = {env.at[low, 't_pressure_min']:.3f} s)")
     vapour = env.index[env["pressure_min"] < VAPOUR_GAUGE_HEAD]
-    if len(vapour):
+    if getattr(sim, "cavitation", None):
+        cavitating = res.cavitating()
+        if cavitating:
+            print(f"column separation at {len(cavitating)} nodes/pipes, longest at vapour: "
+                  f"{', '.join(cavitating[:5])}")
+    elif len(vapour):
         print(f"warning: {len(vapour)} nodes fall below vapour pressure "
               f"({VAPOUR_GAUGE_HEAD:.1f} m gauge), e.g. {', '.join(vapour[:5])}; column "
               f"separation is not modelled yet, so the results there are not physical")

@@ -68,7 +68,7 @@ def _trip(net, gas: float | None, duration: float = 12.0):
     sim = hydronet.Transient(net, dt=0.002, duration=duration)
     sim.trip_pump("PU1", at=0.5)
     if gas:
-        sim.add_air_vessel("J1", volume=2.0 * gas, gas_volume=gas, area=1.0, exponent=1.2)
+        sim.add_air_vessel("J1", volume=4.0 * gas, gas_volume=gas, area=1.0, exponent=1.2)
     return sim.run()
 
 
@@ -82,7 +82,7 @@ def _rigid_column_downsurge(net, gas: float) -> float:
     q0, h0 = float(state.flow["P1"]), float(state.head["J1"])
     h_end, length, area = 45.0, 2000.0, math.pi * 0.4**2 / 4
     r = (h0 - h_end) / q0**2
-    total = 2.0 * gas
+    total = 4.0 * gas
     c = (h0 - (total - gas) + sd.H_ATM) * gas**1.2
 
     def head(v):
@@ -96,7 +96,7 @@ def _rigid_column_downsurge(net, gas: float) -> float:
 
 def test_air_vessel_gas_law_and_pump_trip_protection(tmp_path):
     """Pump trip on a 2 km rising main: with a vessel at the pump discharge (gas 0.5 or
-    1 m³ of 1 or 2 m³, n = 1.2) p ∀^1.2 stays constant at every step (1e-9 relative), the
+    1 m³ of 2 or 4 m³, n = 1.2) p ∀^1.2 stays constant at every step (1e-9 relative), the
     vessel feeds the main, the down-surge is at least 20 % (0.5 m³) and 35 % (1 m³) below
     the unprotected one, and it equals the rigid-column model's within 3 % (the vessel's
     mass oscillation, 2π sqrt(L C_v/(g A)) ≈ 30 s, is much slower than 4L/a = 8 s)."""
@@ -110,6 +110,7 @@ def test_air_vessel_gas_law_and_pump_trip_protection(tmp_path):
         invariant = head * vol**1.2
         np.testing.assert_allclose(invariant.to_numpy(), invariant.iloc[0], rtol=1e-9)
         assert res.surge[("J1", "flow")].min() < -0.01  # it fed the line
+        assert vol.max() < 4.0 * gas  # and did not drain
         down = h0 - res.head["J1"].min()
         assert down < (1.0 - reduction) * down_bare
         assert down == pytest.approx(_rigid_column_downsurge(net, gas), rel=0.03)
@@ -289,3 +290,34 @@ def test_air_valve_admits_air_and_obeys_its_laws(tmp_path):
     inflow = np.array([sd.air_mass_flow(pk, ca_in, ca_out, 293.15) for pk in p[1:]])
     expected = np.maximum(mass[:-1] + 0.002 * inflow, 0.0)
     np.testing.assert_allclose(mass[1:], expected, rtol=1e-9, atol=1e-12)
+
+
+def test_air_vessel_that_drains_gives_no_more_water(tmp_path):
+    """A vessel too small for the trip (0.3 m³, 0.2 m³ of gas) drains: its gas never
+    exceeds the vessel's volume and the run stays stable."""
+    net = _pump_line(tmp_path)
+    sim = hydronet.Transient(net, dt=0.002, duration=8.0)
+    sim.trip_pump("PU1", at=0.5)
+    sim.add_air_vessel("J1", volume=0.3, gas_volume=0.2, area=0.3, exponent=1.2)
+    gas = sim.run().surge[("J1", "gas_volume")]
+    assert gas.max() == pytest.approx(0.3, rel=1e-9)
+    assert gas.max() <= 0.3 * (1 + 1e-12)
+
+
+def test_cli_places_devices_and_models(tmp_path, capsys):
+    """`hydronet surge ... --device NODE=CARD,key=value --friction --cavitation` runs the
+    models and the device from the catalogue and writes its table."""
+    import pandas as pd
+
+    from hydronet.cli import main
+
+    net_path = tmp_path / "line.inp"
+    valve_line(tmp_path, 1000.0, 0.3, flow_head=5.0, name="line")
+    code = main(["surge", str(net_path), "--close", "V1", "--start", "0.2", "--duration",
+                 "0.05", "--tend", "1.0", "--dt", "0.002", "--friction", "brunone",
+                 "--cavitation", "dvcm", "--device", "J1=relief-valve-dn100,set_pressure_m=110",
+                 "--out", str(tmp_path / "out"), "--no-progress"])
+    assert code == 0
+    surge = pd.read_parquet(tmp_path / "out" / "surge.parquet")
+    assert surge["J1/opening"].max() > 0.0
+    assert "wrote" in capsys.readouterr().out

@@ -15,7 +15,8 @@ undamped device conserves its energy:
 ``air_vessel`` (closed, plan area A_v, bottom at z_b, total volume ∀_tot, gas ∀):
     H = z_b + (∀_tot - ∀)/A_v + h_abs - H_atm + k q|q|,   h_abs ∀^n = C,   d∀/dt = -q,
     h_abs the gas's absolute pressure head, n the polytropic exponent (1 isothermal,
-    1.4 adiabatic air; 1.2 the usual design value).
+    1.4 adiabatic air; 1.2 the usual design value); a drained vessel (∀ = ∀_tot) gives no
+    more water.
 ``air_valve`` (air admission and release, Wylie & Streeter 1993, ch. 3): below atmospheric
     pressure air enters through the inflow orifice (C A)_in, above it leaves through the
     smaller outflow orifice (C A)_out, both isentropic (subsonic, or choked beyond the
@@ -137,6 +138,9 @@ def _vessel_flow(h, par, st, dt):
             q = q_new
             break
         q = q_new
+    q_empty = 2.0 * (st[LEVEL] - par[4]) / dt - st[Q]  # q that leaves no water in it
+    if q < q_empty:  # drained: the vessel gives no more water (its gas stays inside)
+        return q_empty, 0.0
     _, dh = _vessel_head(q, par, st, dt)
     return q, 1.0 / dh
 
@@ -199,6 +203,9 @@ def device_commit(kind, h, par, st, dt):
         st[LEVEL] += dt / (2.0 * par[0]) * (q + st[Q])
     elif kind == AIR_VESSEL:
         st[LEVEL] -= 0.5 * dt * (q + st[Q])
+        if st[LEVEL] >= par[4]:  # drained: it rests (no trapezoidal ringing of its flow)
+            st[LEVEL] = par[4]
+            q = 0.0
     elif kind == AIR_VALVE:
         mass, vol = _air_state(h, par, st, dt)
         st[TAU] = mass

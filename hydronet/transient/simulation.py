@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydronet.elements import surge_devices as surge_law
 from hydronet.elements import valve as valve_law
 from hydronet.elements.surge_devices import gas_head_of
 from hydronet.errors import InputError, SimulationError
@@ -240,6 +241,17 @@ class Transient:
             set_pressure_m=set_pressure, capacity_m3s=capacity,
             full_open_overpressure=overpressure, opening_time_s=opening_time,
             closing_time_s=closing_time))
+
+    def add_device(self, node: str, card: str, **params) -> Transient:
+        """The surge device of catalogue ``card`` (its model says which) at junction
+        ``node``, with parameter overrides (a one-way tank also needs ``level_m``)."""
+        from hydronet.network.catalogue import catalogue
+
+        cards = catalogue()
+        if card not in cards or cards[card].model not in surge_law.KINDS:
+            raise InputError(f"add_device({node!r}): {card!r} is not a surge-device card "
+                             f"of the catalogue")
+        return self._add_device(cards[card].model, node, card, params)
 
     def _add_device(self, kind: str, node: str, card: str | None, params: dict) -> Transient:
         from hydronet.network.catalogue import catalogue
