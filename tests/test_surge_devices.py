@@ -321,3 +321,28 @@ def test_cli_places_devices_and_models(tmp_path, capsys):
     surge = pd.read_parquet(tmp_path / "out" / "surge.parquet")
     assert surge["J1/opening"].max() > 0.0
     assert "wrote" in capsys.readouterr().out
+
+
+def test_air_vessel_oscillation_matches_its_admittance(tmp_path):
+    """Frictionless reservoir - 100 m pipe - air vessel; a 5 L/s demand beside it stops.
+    The small mass oscillation has the period 2π sqrt(L C_v/(g A_p)) within 1 %, with the
+    compliance C_v = Y(ω)/(jω) of the vessel's frequency view (nodal_admittance): the time
+    and frequency laws agree."""
+    L, D = 100.0, 0.5
+    a_p = math.pi * D**2 / 4
+    path = write_inp(tmp_path, "vessel_line", "[JUNCTIONS]\nJ1 0 5\n[RESERVOIRS]\nR1 100\n"
+                     f"[PIPES]\nP1 R1 J1 {L} {D * 1000} 1e6 0 Open\n", headloss="H-W")
+    net = hydronet.load(path, wave_speed=1000.0)
+    sim = hydronet.Transient(net, dt=0.01, duration=30.0, friction="none")
+    sim.add_air_vessel("J1", volume=2.0, gas_volume=1.0, area=1.0, exponent=1.2)
+    sim.demand_schedule("J1", [1.0, 1.0], [0.005, 0.0])
+    res = sim.run()
+    gas_head = res.surge[("J1", "gas_head")].iloc[0]
+    c_v = (sd.nodal_admittance(1.0, "air_vessel", gas_volume=1.0, gas_head_abs=gas_head,
+                               exponent=1.2, vessel_area=1.0) / 1j).real
+    h = res.head["J1"]
+    y = (h - h.iloc[-400:].mean()).to_numpy()
+    periods = np.diff(_crossings(y, h.index.to_numpy()))
+    assert len(periods) >= 4
+    assert np.mean(periods) == pytest.approx(2 * math.pi * math.sqrt(L * c_v / (G * a_p)),
+                                             rel=0.01)
