@@ -231,3 +231,17 @@ def test_bad_friction_options():
     net = hydronet.load(bundled("adelaide_rig.inp"))
     with pytest.raises(InputError, match="friction"):
         hydronet.Transient(net, dt=0.001, duration=0.1, friction="darcy")
+
+
+@pytest.mark.parametrize("friction, cavitation", [("brunone", "dvcm"), ("zielke", "dgcm")])
+def test_progress_blocks_do_not_change_the_run(friction, cavitation):
+    """The compiled loop returns to Python between progress blocks; the models' history
+    (previous flows, weighting terms, cavities) carries over exactly."""
+    net = hydronet.load(bundled("adelaide_rig.inp"))
+    heads = []
+    for progress in (False, True):
+        sim = hydronet.Transient(net, dt=L / A_WAVE / 16, duration=0.5, friction=friction,
+                                 cavitation=cavitation)
+        sim.close_valve("V1", start=0.0, duration=0.009)
+        heads.append(sim.run(progress=progress).head["JV"])
+    assert np.abs(heads[0] - heads[1]).max() == 0.0
