@@ -229,3 +229,24 @@ def test_bad_cavity_options():
                      (dict(cavitation="dvcm", cavity_psi=0.2), "cavity_psi")):
         with pytest.raises(InputError, match=word):
             hydronet.Transient(net, dt=0.001, duration=0.1, **kw)
+
+
+def test_moderate_case_forms_a_cavity_at_the_valve(tmp_path):
+    """Tank 22 m, V0 = 0.3 m/s (issue 6's moderate case): the reflected down-surge
+    (a V0/g ≈ 40 m below about 22 m) reaches vapour and a cavity forms at the valve, of
+    about 1.2 mL, which collapses again; its largest volume agrees within 2 % between 16
+    and 32 segments. (Its total time at vapour, 0.12–0.14 s over several short episodes,
+    varies by about 10 % with the grid.)"""
+    text = re.sub(r"(?m)^T2 +[0-9.]+", "T2    21.7279", bundled("adelaide_rig.inp").read_text())
+    (tmp_path / "rig.inp").write_text(text)
+    shutil.copy(bundled("adelaide_rig.toml"), tmp_path / "rig.toml")
+    net = hydronet.load(tmp_path / "rig.inp")
+    assert float(hydronet.steady(net).flow["P1"]) / AREA == pytest.approx(0.3, rel=0.01)
+    volumes = []
+    for n in (16, 32):
+        res = run(net=net, n_seg=n, duration=0.5)
+        assert 1e-7 < res.cavity_max()["JV"] < 1e-5
+        assert res.cavity["JV"].iloc[-100:].min() == 0.0  # collapsed again
+        assert res.vapour_time()["JV"] > 0.05
+        volumes.append(res.cavity_max()["JV"])
+    assert volumes[1] == pytest.approx(volumes[0], rel=0.02)
