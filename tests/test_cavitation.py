@@ -4,7 +4,7 @@ Sources: IAPWS-IF97 (IAPWS R7-97(2012)), verification values of its saturation e
 the severe column separation run of the University of Adelaide copper rig (Bergant &
 Simpson 1999; tank head 22 m, V0 = 1.4 m/s, 9 ms closure), measured valve pressure as
 digitised from He, Li & Guo (2025), Processes 13(11):3510, Fig. 4
-(/work/shared/data/adelaide_severe_valve_pressure.csv, see its README); Wylie (1984) and
+(tests/data/adelaide_severe_valve_pressure.csv, see its README); Wylie (1984) and
 Simpson & Bergant (1994) for the cavity models.
 
 What the digitised trace shows (checked by ``test_measured_trace_facts``): first peak
@@ -35,7 +35,7 @@ from .conftest import bundled
 
 L, D, A_WAVE = 37.23, 0.0221, 1319.0
 AREA = math.pi * D**2 / 4.0
-DATA = Path("/work/shared/data/adelaide_severe_valve_pressure.csv")
+DATA = Path(__file__).parent / "data" / "adelaide_severe_valve_pressure.csv"  # see data/README.md
 KPA = RHO_WATER * G / 1000.0  # kPa per m of head
 
 
@@ -64,8 +64,7 @@ def rise(p: pd.Series, after: float, level: float = 1000.0) -> float:
 
 @pytest.fixture(scope="module")
 def measured() -> pd.Series:
-    if not DATA.exists():
-        pytest.skip(f"measured trace {DATA} not available")
+    assert DATA.exists(), f"measured trace {DATA} is part of the repository"
     d = pd.read_csv(DATA, comment="#").sort_values("t_s")
     return pd.Series(d["p_gauge_kPa"].to_numpy(), index=d["t_s"].to_numpy())
 
