@@ -289,8 +289,7 @@ def nodal_admittance(omega, kind: str, area: float = 0.0, gas_volume: float = 0.
     [m], ``exponent`` and ``vessel_area`` [m²] of an air vessel; ``resistance`` the
     linearised inlet loss [s/m²]; a relief valve only admits flow when ``is_open``
     (dq/dh = k_rv/(2 sqrt(p)) at pressure head ``pressure`` [m], opening 1)."""
-    w = np.asarray(omega, dtype=float)
-    jw = 1j * w
+    jw = 1j * np.asarray(omega, dtype=complex)  # a complex omega = s/j continues it off axis
     if kind in ("surge_tank", "one_way_tank"):
         if kind == "one_way_tank" and not is_open:
             return np.zeros_like(jw)
@@ -305,6 +304,18 @@ def nodal_admittance(omega, kind: str, area: float = 0.0, gas_volume: float = 0.
             return np.zeros_like(jw)
         return np.full_like(jw, 0.5 * k_rv / math.sqrt(pressure))
     raise ValueError(f"unknown device kind {kind!r}; expected one of {', '.join(KINDS)}")
+
+
+def admittance_of(kind: str, **params):
+    """The device's admittance as a function of the complex frequency s [1/s], for
+    ``frequency.NetworkAdmittance(..., shunts={node: admittance_of(...)})``; ``params`` as
+    in :func:`nodal_admittance`."""
+    nodal_admittance(1.0, kind, **params)  # fail now on a bad kind or parameter
+
+    def admittance(s: complex) -> complex:
+        return complex(nodal_admittance(s / 1j, kind, **params))
+
+    return admittance
 
 
 # ---------------------------------------------------------------- cards and parameters

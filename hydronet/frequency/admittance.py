@@ -61,11 +61,16 @@ class NetworkAdmittance:
         Kinematic viscosity [m²/s] for the frequency-dependent friction models.
     without : iterable of link ids
         Links left out of Y (e.g. a valve, to see the network from its two nodes).
+    shunts : dict node id -> callable
+        Devices at nodes (surge tanks, air vessels, relief valves ...): each callable y(s)
+        gives the flow [m³/s] the device draws per metre of head at complex frequency s
+        [1/s]; ``elements.surge_devices.admittance_of(kind, ...)`` makes one.
     """
 
     def __init__(self, net: Network, steady_state: SteadyState | None = None,
                  friction: str = "steady", demand_model: str = "fixed",
-                 viscosity: float = pipe_law.KINEMATIC_VISCOSITY, without=()):
+                 viscosity: float = pipe_law.KINEMATIC_VISCOSITY, without=(),
+                 shunts: dict | None = None):
         if friction not in pipe_law.FREQUENCY_FRICTION:
             raise InputError(f"friction must be one of {pipe_law.FREQUENCY_FRICTION}, "
                              f"got {friction!r}")
@@ -87,6 +92,13 @@ class NetworkAdmittance:
         a = model.arrays
         self._group = _merge_shorts(model, self._device_conductances(model))
         self._build(model, net, a)
+        self._shunts = []
+        for node, admittance in (shunts or {}).items():
+            row = self.index(node)
+            if row < 0:
+                raise InputError(f"{net.name}: a device at {node!r}, a fixed-head node, "
+                                 f"changes nothing")
+            self._shunts.append((row, admittance))
 
     # ------------------------------------------------------------------ public
     @property
@@ -122,7 +134,12 @@ class NetworkAdmittance:
         for pilot in self._pilots:
             values.append(_pilot_stamp(pilot, s))
         data = self._scatter @ np.concatenate(values)
-        return sp.csc_matrix((data, self._indices, self._indptr), shape=(self._n, self._n))
+        y = sp.csc_matrix((data, self._indices, self._indptr), shape=(self._n, self._n))
+        if self._shunts:
+            rows = [r for r, _ in self._shunts]
+            extra = [complex(f(s)) for _, f in self._shunts]
+            y = (y + sp.csc_matrix((extra, (rows, rows)), shape=y.shape)).tocsc()
+        return y
 
     def impedance_matrix(self, nodes, s: complex) -> np.ndarray:
         """Z (k, k) [s/m²] between ``nodes`` at complex s: head answers at the nodes to unit
