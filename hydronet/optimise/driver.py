@@ -100,7 +100,7 @@ def run_study(study: Study | str | Path, out: str | Path, workers: int | None = 
             for loc in active:
                 front = _optimise(study, loc, records, rnd, metrics)
                 if front is None:
-                    loc.status = "failed: no successful evaluations"
+                    loc.status = "failed: fewer than 3 designs simulated without failure"
                     continue
                 loc.front, loc.rounds = front, rnd
                 pending[loc.link] = len(loc.designs)
