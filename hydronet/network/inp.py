@@ -79,13 +79,40 @@ def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
     if isolated:
         raise InputError(f"{where}: node {isolated[0]!r} is not connected to any link"
                          + (f" (and {len(isolated) - 1} more)" if len(isolated) > 1 else ""))
-    options = {k: v for k, v in sidecar.items() if k not in ("wave_speed", "valves")}
+    options = {k: v for k, v in sidecar.items()
+               if k not in ("wave_speed", "valves", "devices")}
     cards = _assign_cards(wn, sidecar.get("valves", {}), pipes, pumps, valves, where)
+    devices = _assign_devices(wn, sidecar.get("devices", {}), nodes, where)
     for pid, card in cards.items():
         if card.model == "check" and pid in pipes.index:
             pipes.loc[pid, "status"] = "cv"  # a check card makes the pipe a check-valve pipe
     return Network(name=name, graph=graph, nodes=nodes, pipes=pipes, pumps=pumps,
-                   valves=valves, wn=wn, source=source, options=options, cards=cards)
+                   valves=valves, wn=wn, source=source, options=options, cards=cards,
+                   devices=devices)
+
+
+def _assign_devices(wn, table: dict, nodes, where: str) -> dict:
+    """Surge devices by node id: the .inp's ``[TAGS] NODE <id> <device card>`` and the
+    sidecar's ``[devices.<node>] card = ...`` (with parameter overrides, e.g. a one-way
+    tank's ``level_m``) -> (card id, overrides). ``Transient`` places them."""
+    from hydronet.elements.surge_devices import KINDS
+    from hydronet.network.catalogue import catalogue
+
+    known = {cid: c for cid, c in catalogue().items() if c.model in KINDS}
+    devices: dict[str, tuple[str, dict]] = {}
+    for nid, node in wn.nodes():
+        if node.tag and node.tag in known:
+            devices[nid] = (node.tag, {})
+    for nid, entry in table.items():
+        entry = dict(entry)
+        if nid not in nodes.index:
+            raise InputError(f"{where} sidecar: [devices.{nid}] names no node of the network")
+        name = entry.pop("card", devices.get(nid, (None, {}))[0])
+        if name is None or name not in known:
+            raise InputError(f"{where} sidecar: [devices.{nid}] needs card = \"<device card>\""
+                             f" (one of {', '.join(sorted(known))})")
+        devices[nid] = (name, entry)
+    return devices
 
 
 def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:

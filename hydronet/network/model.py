@@ -41,6 +41,10 @@ class Network:
     cards : dict
         Catalogue cards assigned to links (link id -> ``catalogue.Card``), from the .inp's
         ``[TAGS]`` or the sidecar's ``[valves.<id>]`` tables.
+    devices : dict
+        Surge devices at nodes (node id -> (device card id, parameter overrides)), from the
+        .inp's ``[TAGS] NODE`` lines or the sidecar's ``[devices.<id>]`` tables;
+        ``Transient`` places them.
     """
 
     name: str
@@ -53,6 +57,7 @@ class Network:
     source: Path | None = None
     options: dict = field(default_factory=dict)
     cards: dict = field(default_factory=dict)
+    devices: dict = field(default_factory=dict)
 
     @property
     def links(self) -> list[str]:

@@ -117,6 +117,8 @@ class Transient:
         self._surge: list[tuple[str, str, dict]] = []  # (node, device kind, parameters)
         self._record_links: list[str] | None = None
         self.events: list[dict] = []
+        for node, (card, overrides) in net.devices.items():  # placed by [TAGS] / sidecar
+            self.add_device(node, card, **overrides)
 
     # ---------------------------------------------------------------- events
     def close_valve(self, link: str, start: float, duration: float | None = None,
