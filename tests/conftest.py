@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib.resources
+import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -17,6 +19,18 @@ def write_inp(folder: Path, name: str, body: str, units: str = "LPS",
     path.write_text(f"[TITLE]\n{name}\n{body}\n[OPTIONS]\nUnits {units}\nHeadloss {headloss}\n"
                     "[END]\n")
     return path
+
+
+def split_rig(folder: Path) -> Path:
+    """The bundled Adelaide rig with its pipe split in two at a junction JM (mid-length):
+    writes ``split.inp`` and its sidecar into ``folder``; returns the .inp's path."""
+    text = bundled("adelaide_rig.inp").read_text()
+    text = text.replace("JV    0     0", "JV    0     0\nJM    0     0")
+    text = re.sub(r"(?m)^P1 .*$", "P1a   T1  JM  18.615  22.1  0.0015  0  Open\n"
+                                  "P1b   JM  JV  18.615  22.1  0.0015  0  Open", text)
+    (folder / "split.inp").write_text(text)
+    shutil.copy(bundled("adelaide_rig.toml"), folder / "split.toml")
+    return folder / "split.inp"
 
 
 def bundled(name: str) -> Path:

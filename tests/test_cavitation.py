@@ -31,7 +31,7 @@ from hydronet.elements import cavity
 from hydronet.errors import InputError
 from hydronet.units import RHO_WATER, G
 
-from .conftest import bundled
+from .conftest import bundled, split_rig
 
 L, D, A_WAVE = 37.23, 0.0221, 1319.0
 AREA = math.pi * D**2 / 4.0
@@ -196,12 +196,7 @@ def test_pipe_only_junction_equals_interior_point(tmp_path):
     """A junction joined only by pipes in the middle of the rig's pipe is an interior point:
     with DVCM (and quasi-steady or weighting-function friction) the valve head is the same
     to round-off."""
-    text = bundled("adelaide_rig.inp").read_text()
-    text = text.replace("JV    0     0", "JV    0     0\nJM    0     0")
-    text = re.sub(r"(?m)^P1 .*$", "P1a   T1  JM  18.615  22.1  0.0015  0  Open\n"
-                                  "P1b   JM  JV  18.615  22.1  0.0015  0  Open", text)
-    (tmp_path / "split.inp").write_text(text)
-    shutil.copy(bundled("adelaide_rig.toml"), tmp_path / "split.toml")
+    split_rig(tmp_path)
     two = hydronet.load(tmp_path / "split.inp")
     for friction in ("quasi-steady", "vardy-brown"):
         a = run(friction, "dvcm", n_seg=16).head["JV"]

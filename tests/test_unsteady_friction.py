@@ -25,7 +25,7 @@ from hydronet.elements.pipe import KINEMATIC_VISCOSITY, laminar_factor
 from hydronet.errors import InputError
 from hydronet.units import G
 
-from .conftest import bundled
+from .conftest import bundled, split_rig
 
 L, D, A_WAVE = 37.23, 0.0221, 1319.0
 AREA = math.pi * D**2 / 4.0
@@ -211,12 +211,7 @@ def test_split_pipe_equals_one_pipe(tmp_path):
     """A junction in the middle of the rig's pipe is an interior point: with the weighting
     models the valve head is the same to round-off; with Brunone's model (a one-sided
     gradient at pipe ends) the difference shrinks with the grid."""
-    text = bundled("adelaide_rig.inp").read_text()
-    text = text.replace("JV    0     0", "JV    0     0\nJM    0     0")
-    text = re.sub(r"(?m)^P1 .*$", "P1a   T1  JM  18.615  22.1  0.0015  0  Open\n"
-                                  "P1b   JM  JV  18.615  22.1  0.0015  0  Open", text)
-    (tmp_path / "split.inp").write_text(text)
-    shutil.copy(bundled("adelaide_rig.toml"), tmp_path / "split.toml")
+    split_rig(tmp_path)
     one, two = hydronet.load(bundled("adelaide_rig.inp")), hydronet.load(tmp_path / "split.inp")
     for model in ("zielke", "vardy-brown"):
         diff = close(one, model, duration=0.5).head["JV"] - close(two, model,
