@@ -60,9 +60,11 @@ def steady(net: Network) -> SteadyState:
     return _with_pilots(net, pilots)
 
 
-PILOT_TOLERANCE = 1e-7  # relative change of a pilot valve's flow between iterations
+PILOT_TOLERANCE = 1e-5  # relative mismatch of a pilot valve's flow and EPANET's (EPANET's
+# single-precision heads resolve about 1e-6 of a steep valve's flow)
 PILOT_ITERATIONS = 80
 LOG_K_RESOLUTION = 1e-8
+WARM_SETTLE = 0.5  # s of settling march from the previous iteration's valve state
 
 
 def _with_pilots(net: Network, pilots: dict) -> SteadyState:
@@ -105,7 +107,7 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
             p2 = pv.pressure_of(state.head[row["end"]], net.nodes.at[row["end"], "elevation"],
                                 par)
             try:
-                z = pv.equilibrium(p1, p2, par, states.get(lid))
+                z = _equilibrium(pv, p1, p2, par, states.get(lid))
             except ValueError as exc:
                 raise ModelError(f"{net.name}: pilot valve {lid!r} ({card.id}) at inlet "
                                  f"{p1 / 1e6:.3f} MPa, outlet {p2 / 1e6:.3f} MPa: {exc}"
@@ -134,6 +136,18 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
                      f"state in {PILOT_ITERATIONS} iterations")
 
 
+def _equilibrium(pv, p1: float, p2: float, par, warm):
+    """The valve's equilibrium at (p1, p2) [Pa]: from the previous iteration's state with a
+    short settling march (WARM_SETTLE), from scratch when there is none or when the short
+    march does not come to rest."""
+    if warm is not None:
+        try:
+            return pv.equilibrium(p1, p2, par, warm, settle=WARM_SETTLE)
+        except ValueError:
+            pass
+    return pv.equilibrium(p1, p2, par, warm)
+
+
 def _pinned(bracket: dict) -> bool:
     """True once a valve's bracket on ln K is narrower than LOG_K_RESOLUTION: EPANET's
     heads (single precision in its output) then cannot resolve the residual further; the
@@ -144,18 +158,18 @@ def _pinned(bracket: dict) -> bool:
 
 def _next_log_k(bracket: dict, u: float, r: float) -> float:
     """The next ln K of one pilot valve's stand-in from the residual r at u (see
-    ``_with_pilots``): step by 1 towards the root until it is bracketed, then regula falsi
-    with the Illinois modification (halve the weight of an end point kept twice)."""
+    ``_with_pilots``): steps towards the root that double (1, 2, 4 ...) until it is
+    bracketed, then regula falsi with the Illinois modification (halve the weight of an end
+    point kept twice)."""
     side, other = ("low", "high") if r < 0 else ("high", "low")
     if bracket.get("last") == side and bracket.get(other) is not None:
         u_o, r_o = bracket[other]
         bracket[other] = (u_o, 0.5 * r_o)
     bracket[side] = (u, r)
     bracket["last"] = side
-    if bracket.get("low") is None:
-        return u - 1.0
-    if bracket.get("high") is None:
-        return u + 1.0
+    if bracket.get("low") is None or bracket.get("high") is None:
+        bracket["step"] = 2.0 * bracket.get("step", 0.5)
+        return u - bracket["step"] if bracket.get("low") is None else u + bracket["step"]
     (u0, r0), (u1, r1) = bracket["low"], bracket["high"]
     return u0 - r0 * (u1 - u0) / (r1 - r0)
 
