@@ -122,6 +122,26 @@ def test_smaller_needle_closes_the_valve_more_slowly():
     assert closing_speed(feed_restriction_diameter_m=0.7 * base) < 0.85 * closing_speed()
 
 
+def test_spool_mass_barely_matters_in_a_chamber_limited_valve():
+    """The paper expects a heavier spool to slow the response. In this valve the main spool
+    is hydraulically locked by its control chamber (the chamber's stiffness A2²·E/V3 is
+    ~4e5 N/m and every millimetre of travel must pass the needle or the pilot), so its
+    motion follows the chamber flows, not its inertia: from 3.5 to 30 kg the time to half
+    its travel after the 0.7 -> 1.6 MPa step changes by less than 5 % (measured 2 %),
+    while the needle changes it (test above). Recorded as the model's answer to the
+    paper's trend."""
+    def half_travel_time(**overrides):
+        net = _line(**overrides)
+        sim = hydronet.Transient(net, dt=0.0002, duration=0.4)
+        sim.head_schedule("R_IN", [0.05, 0.05], [mpa_to_head(0.7), mpa_to_head(1.6)])
+        x = sim.run().pilot["V_PILOT"]["opening"]
+        moved = (x - x.iloc[0]).abs() >= 0.5 * abs(x.iloc[-1] - x.iloc[0])
+        return float(x.index[moved & (x.index > 0.05)][0] - 0.05)
+    light, heavy = half_travel_time(), half_travel_time(main_mass_kg=30.0)
+    assert light > 0.01
+    assert abs(heavy - light) < 0.05 * light
+
+
 def test_at_rest_without_event_and_stable_over_dt():
     """With no event the coupled valve stays at its equilibrium (flow drift < 0.1 % over
     10 s); runs at dt from 1e-4 to 1e-2 s stay finite and the step response converges
