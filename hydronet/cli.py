@@ -257,8 +257,9 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
                   f"{', '.join(cavitating[:5])}")
     elif len(vapour):
         print(f"warning: {len(vapour)} nodes fall below vapour pressure "
-              f"({VAPOUR_GAUGE_HEAD:.1f} m gauge), e.g. {', '.join(vapour[:5])}; column "
-              f"separation is not modelled yet, so the results there are not physical")
+              f"({VAPOUR_GAUGE_HEAD:.1f} m gauge), e.g. {', '.join(vapour[:5])}; the results "
+              f"there are not physical without a column-separation model "
+              f"(hydronet surge ... --cavitation dvcm)")
     print(f"wrote {out}/ (results, settings.json, heads.png, envelope.png)")
     return 0
 
