@@ -51,6 +51,8 @@ def test_predicted_oscillation_matches_the_transient_engine():
     net = _line()
     predicted = stability(net, "V_PILOT")
     assert not predicted.stable
+    # the argument principle, independent of the pole search, counts one conjugate pair
+    assert predicted.unstable_count == 2
     frequency, growth = _growth_in_moc(net)
     assert growth > 0.0
     assert abs(predicted.frequency_hz - frequency) < 0.05 * frequency
@@ -88,6 +90,7 @@ LINK  V_PILOT  pilot-fcv-dn50
     on_bench = stability(bench_net, "V_PILOT")
     on_line = stability(line, "V_PILOT", steady_state=state)
     assert on_bench.stable and not on_line.stable
+    assert on_bench.unstable_count == 0 and on_line.unstable_count == 2
     assert on_bench.damping_ratio > 0.05
     assert 5.0 < on_line.frequency_hz < 10.0
 

@@ -40,10 +40,15 @@ class Stability:
     frequency_hz: float
     damping_ratio: float
     stable: bool
+    unstable_count: int | None = None  # closed-loop poles with Re s > 0 and |Im s| < 2π·fmax,
+    # counted by the argument principle (independent of the Newton search)
 
     @property
     def verdict(self) -> str:
         """One line for people."""
+        if not self.stable and (len(self.poles) == 0 or self.poles[0].real <= 0.0):
+            return (f"UNSTABLE: {self.unstable_count} closed-loop pole(s) in the right "
+                    f"half-plane (argument principle), not located by the pole search")
         if len(self.poles) == 0:
             return "stable: no closed-loop pole found in the searched band"
         if self.stable:
@@ -83,6 +88,53 @@ def closed_loop_poles(valve_admittance: Callable[[complex], np.ndarray],
     return np.array(sorted(roots, key=lambda r: -r.real), dtype=complex)
 
 
+def unstable_count(valve_admittance: Callable[[complex], np.ndarray],
+                   port_impedance: Callable[[complex], np.ndarray], fmax: float,
+                   open_loop_poles=(), sigma_max: float = 200.0,
+                   sigma_min: float = 1e-3) -> int:
+    """How many zeros of F(s) = det(I + Z_n·Y_v) lie in the box sigma_min < Re s <
+    sigma_max, |Im s| < 2π·fmax: the winding number of F round the box (argument principle,
+    traced adaptively so that no step turns F by more than 0.5 rad) plus the poles of F
+    inside, which are the valve's own unstable open-loop poles (``open_loop_poles``; the
+    network without the valve is passive). F is real on the real axis, so the upper half
+    of the box is traced and the turn doubled."""
+    eye = np.eye(2)
+
+    def charf(s: complex) -> complex:
+        return complex(np.linalg.det(eye + port_impedance(s) @ valve_admittance(s)))
+
+    wmax = 2.0 * np.pi * fmax
+    corners = [complex(sigma_max, 0.0), complex(sigma_max, wmax), complex(sigma_min, wmax),
+               complex(sigma_min, 0.0)]
+    turn = 0.0
+    for a, b in zip(corners[:-1], corners[1:], strict=True):
+        turn += _turn_along(charf, a, b)
+    zeros_minus_poles = round(2.0 * turn / (2.0 * np.pi))
+    inside = sum(1 for p in open_loop_poles
+                 if sigma_min < p.real < sigma_max and abs(p.imag) < wmax)
+    return int(zeros_minus_poles + inside)
+
+
+def _turn_along(f: Callable[[complex], complex], a: complex, b: complex,
+                max_turn: float = 0.5, min_fraction: float = 1e-9) -> float:
+    """Total change of arg f [rad] along the segment a -> b, with adaptive steps."""
+    t, h, turn = 0.0, 1.0 / 64.0, 0.0
+    fa = f(a)
+    while t < 1.0:
+        h = min(h, 1.0 - t)
+        fb = f(a + (t + h) * (b - a))
+        step = float(np.angle(fb / fa))
+        if abs(step) > max_turn and h > min_fraction:
+            h *= 0.5
+            continue
+        turn += step
+        t += h
+        fa = fb
+        if abs(step) < 0.1 * max_turn:
+            h *= 2.0
+    return turn
+
+
 def _newton(f: Callable[[complex], complex], s: complex) -> complex | None:
     """Newton's method on f from s with a secant-free complex derivative (f is analytic:
     one finite difference gives f'); None if it does not converge."""
@@ -106,15 +158,18 @@ def _newton(f: Callable[[complex], complex], s: complex) -> complex | None:
     return None
 
 
-def verdict_of(poles: np.ndarray) -> Stability:
-    """The Stability record of a set of closed-loop poles."""
+def verdict_of(poles: np.ndarray, unstable: int | None = None) -> Stability:
+    """The Stability record of a set of closed-loop poles (and, when known, the count of
+    right-half-plane poles from the argument principle, which decides the verdict)."""
+    stable_found = len(poles) == 0 or poles[0].real < 0.0
+    stable = stable_found if unstable is None else (unstable == 0 and stable_found)
     if len(poles) == 0:
-        return Stability(poles, -np.inf, float("nan"), float("nan"), True)
+        return Stability(poles, -np.inf, float("nan"), float("nan"), stable, unstable)
     worst = poles[0]
     return Stability(poles=poles, growth_rate=float(worst.real),
                      frequency_hz=float(abs(worst.imag) / (2 * np.pi)),
                      damping_ratio=float(-worst.real / abs(worst)) if abs(worst) else 0.0,
-                     stable=bool(worst.real < 0.0))
+                     stable=stable, unstable_count=unstable)
 
 
 REMEDY_KEYS = ("pilot_damping_N_s_per_m", "main_damping_N_s_per_m",
@@ -155,10 +210,17 @@ def stability(net, valve: str, steady_state=None, fmax: float = 40.0,
     rho_g = float(par[pilot_valve.RHO]) * G
     rest = NetworkAdmittance(net, state, friction=friction, without=[valve])
     ports = [row.start, row.end]
-    poles = closed_loop_poles(lambda s: pilot_valve.port_admittance(model, s, rho_g),
-                              lambda s: rest.impedance_matrix(ports, s), fmax,
-                              extra_starts=np.linalg.eigvals(model[0]))
-    return verdict_of(poles)
+    own = np.linalg.eigvals(model[0])
+
+    def y_valve(s):
+        return pilot_valve.port_admittance(model, s, rho_g)
+
+    def z_rest(s):
+        return rest.impedance_matrix(ports, s)
+
+    poles = closed_loop_poles(y_valve, z_rest, fmax, extra_starts=own)
+    count = unstable_count(y_valve, z_rest, fmax, open_loop_poles=own)
+    return verdict_of(poles, count)
 
 
 def remedies(net, valve: str, keys=REMEDY_KEYS, factor: float = 1.25, fmax: float = 40.0):
