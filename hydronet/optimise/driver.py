@@ -263,13 +263,15 @@ def _verify(study: Study, loc: _Location, records: dict, first: int, rnd: int,
 
 def error_floor(study: Study, name: str) -> float:
     """The smallest magnitude the surrogate's relative error on ``name`` is taken against:
-    ten time steps of the coarsest transient for the response time, 1 % of the setpoint
-    for flows, 1 % for the overshoot, 1 m for the head margins."""
-    if name == "response_time_s":
+    ten time steps of the coarsest transient for the response times (flow and outlet
+    pressure), 1 % of the setpoint for flows, 1 % for the overshoot, 0.1 m for the outlet
+    pressures, 1 m for the head margins."""
+    if name in ("response_time_s", "outlet_response_time_s"):
         return 10.0 * max((s.dt_s or 0.0) for s in study.scenarios)
     if name.endswith("_t_per_h"):
         return 0.01 * study.setpoint_t_per_h
-    return {"overshoot_percent": 1.0}.get(name, 1.0)
+    return {"overshoot_percent": 1.0, "outlet_pressure_error_m": 0.1,
+            "outlet_pressure_peak_m": 0.1}.get(name, 1.0)
 
 
 def _chosen(study: Study, front: pd.DataFrame) -> tuple[pd.Series | None, bool]:
@@ -356,8 +358,11 @@ def _figures(study: Study, locations: list[_Location], records: dict,
         plots.plot_parallel(front, list(study.bounds), study.objectives,
                             out / f"parallel_{slug}.png", title=f"{study.name}: {loc.link}")
         node = result.per_node[result.per_node["location"] == loc.link].iloc[0]
-        if transient is None or not all(n in node and pd.notna(node[n])
-                                        for n in study.bounds):
+        # the response figure is the valve's flow against the setpoint: not drawn for
+        # a study without one (pressure objectives; the outlet pressure series is stored
+        # in each record as series_outlet_pressure_m)
+        if transient is None or study.setpoint_t_per_h is None or not all(
+                n in node and pd.notna(node[n]) for n in study.bounds):
             continue
         series = {}
         for label, design in (("before (card design)",

@@ -12,7 +12,13 @@ returns the figures of the valve's flow in t/h (converted here, at the edge):
   step_response`); a design whose flow is still outside the ±band around its stable value
   inside the tail window never settled: its response time is the run length after the step
   and ``settled`` is False;
-* the largest and smallest gauge pressure head [m] of every node over the run.
+* the largest and smallest gauge pressure head [m] of every node over the run;
+* the gauge pressure head [m] (head - elevation) at the valve's outlet, its EPANET end
+  node: its stable value (steady scenarios: the coupled equilibrium's; transient ones:
+  step_response's, the mean over the last ``tail_s``), and for transient scenarios its
+  largest value over the run and its response time and ``outlet_settled`` (the same
+  settling definition as the flow's, :func:`settling`); with the link's EPANET setting
+  ``setting_m`` [m] when the link is an EPANET PRV (else None).
 
 A run that fails (``SimulationError``, or ``ModelError`` when no steady state exists)
 raises; the executor retries and then reports it. :func:`aggregate` turns a design's
@@ -49,7 +55,7 @@ def resolve_locations(study: Study, net=None) -> list[str]:
         for link in value:
             if link not in net.valves.index:
                 raise InputError(f"{where}.links': {link!r} is not a valve of {net.name}")
-        return list(value)
+        return _check_prv(study, net, list(value))
     if kind == "valve_types":
         found = list(net.valves.index[net.valves["valve_type"].isin(value)])
         what = "valves of type " + "/".join(value)
@@ -58,7 +64,21 @@ def resolve_locations(study: Study, net=None) -> list[str]:
         what = f"links tagged {value!r}"
     if not found:
         raise InputError(f"{where}.{kind}': {net.name} has no {what}")
-    return sorted(found)
+    return _check_prv(study, net, sorted(found))
+
+
+def _check_prv(study: Study, net, links: list[str]) -> list[str]:
+    """``links``, after checking that each is an EPANET PRV if the study measures the
+    outlet pressure against the PRV's setting (``outlet_pressure_error_m``)."""
+    if "outlet_pressure_error_m" in study.objectives:
+        for link in links:
+            kind = net.valves.at[link, "valve_type"] if link in net.valves.index else \
+                net.link_kind(link)
+            if kind != "PRV":
+                raise InputError(f"{study.path}: key 'objectives.names': "
+                                 f"outlet_pressure_error_m is measured against an EPANET PRV "
+                                 f"setting, but location {link!r} of {net.name} is a {kind}")
+    return links
 
 
 def load_network(path: str, wave_speed: float):
@@ -151,15 +171,19 @@ def simulate(spec: dict) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         state = hydronet.steady(net)
+        row = net.valves.loc[link]
+        outlet_z = float(net.nodes.loc[row["end"], "elevation"])
+        setting = float(row["setting"]) if row["valve_type"] == "PRV" else None
         if sc["kind"] == "steady":
             pressure = _gauge(state.head, net)
             return dict(stable_flow_t_per_h=m3_per_s_to_t_per_h(float(state.flow[link])),
                         max_pressure_head_m=float(pressure.max()),
-                        min_pressure_head_m=float(pressure.min()))
+                        min_pressure_head_m=float(pressure.min()),
+                        stable_outlet_pressure_m=float(state.head[row["end"]]) - outlet_z,
+                        setting_m=setting)
         sim = hydronet.Transient(net, dt=sc["dt_s"], duration=sc["duration_s"],
                                  steady_state=state)
         _add_events(sim, net, sc, state)
-        row = net.valves.loc[link]
         sim.record(nodes=[row["start"], row["end"]], links=[link])
         res = sim.run()
     flow = res.flow[link] * m3_per_s_to_t_per_h(1.0)
@@ -167,6 +191,11 @@ def simulate(spec: dict) -> dict:
     t = flow.index.to_numpy()
     y = flow.to_numpy()
     response, settled = settling(flow, sc["t_step_s"], sc["band"], sc["tail_s"])
+    outlet = res.head[row["end"]] - outlet_z
+    outlet_step = step_response(outlet, sc["t_step_s"], band=sc["band"], tail=sc["tail_s"])
+    outlet_response, outlet_settled = settling(outlet, sc["t_step_s"], sc["band"],
+                                               sc["tail_s"])
+    p = outlet.to_numpy()
     every = max(1, len(t) // SERIES_POINTS)
     env = res.envelope
     junctions = env.index.intersection(net.nodes.index[net.nodes["type"] == "junction"])
@@ -174,8 +203,12 @@ def simulate(spec: dict) -> dict:
                 response_time_s=response, settled=settled,
                 max_pressure_head_m=float(env.loc[junctions, "pressure_max"].max()),
                 min_pressure_head_m=float(env.loc[junctions, "pressure_min"].min()),
+                stable_outlet_pressure_m=outlet_step.stable, setting_m=setting,
+                peak_outlet_pressure_m=float(p.max()),
+                outlet_response_time_s=outlet_response, outlet_settled=outlet_settled,
                 series_t_s=[float(v) for v in t[::every]],
-                series_flow_t_per_h=[float(v) for v in y[::every]])
+                series_flow_t_per_h=[float(v) for v in y[::every]],
+                series_outlet_pressure_m=[float(v) for v in p[::every]])
 
 
 def settling(signal, t_step: float, band: float = 0.05, tail: float = 0.5
@@ -228,9 +261,17 @@ def _add_events(sim, net, sc: dict, state) -> None:
 
 def aggregate(study: Study, records: list[dict]) -> dict:
     """Objectives, constraint values (<= 0 when met) and flags of one design from its
-    scenario records (one per scenario, in the study's order, each with ``result``)."""
+    scenario records (one per scenario, in the study's order, each with ``result``).
+
+    Every figure the records support is given, each the worst case over the scenarios
+    (:data:`hydronet.optimise.study.OBJECTIVES`): the flow error only with a setpoint, the
+    outlet-pressure error only when every record carries its PRV setting. ``settled``
+    is True when the flow settled in every transient scenario, and, if the study has the
+    objective ``outlet_response_time_s``, the outlet pressure too. An objective of the
+    study the records cannot give raises InputError."""
     results = [r["result"] for r in records]
     steps = [r for r in results if "peak_flow_t_per_h" in r]
+    objectives = getattr(study, "objectives", ())
     out: dict = {}
     if steps:
         out["response_time_s"] = max(r["response_time_s"] for r in steps)
@@ -238,8 +279,16 @@ def aggregate(study: Study, records: list[dict]) -> dict:
         out["overshoot_percent"] = max(
             100.0 * (r["peak_flow_t_per_h"] - r["stable_flow_t_per_h"]) /
             max(abs(r["stable_flow_t_per_h"]), 1e-12) for r in steps)
-    out["flow_error_t_per_h"] = max(abs(r["stable_flow_t_per_h"] - study.setpoint_t_per_h)
-                                    for r in results)
+        if all("outlet_response_time_s" in r for r in steps):
+            out["outlet_pressure_peak_m"] = max(r["peak_outlet_pressure_m"] for r in steps)
+            out["outlet_response_time_s"] = max(r["outlet_response_time_s"] for r in steps)
+    if study.setpoint_t_per_h is not None:
+        out["flow_error_t_per_h"] = max(abs(r["stable_flow_t_per_h"] -
+                                            study.setpoint_t_per_h) for r in results)
+    if all(r.get("setting_m") is not None and "stable_outlet_pressure_m" in r
+           for r in results):
+        out["outlet_pressure_error_m"] = max(abs(r["stable_outlet_pressure_m"] -
+                                                 r["setting_m"]) for r in results)
     if study.pipe_rating_mpa is not None:
         out["surge_margin_m"] = max(r["max_pressure_head_m"] for r in results) - \
             mpa_to_head(study.pipe_rating_mpa)
@@ -247,4 +296,12 @@ def aggregate(study: Study, records: list[dict]) -> dict:
         out["vapour_margin_m"] = study.vapour_pressure_head_m - \
             min(r["min_pressure_head_m"] for r in results)
     out["settled"] = all(r.get("settled", True) for r in results)
+    if "outlet_response_time_s" in objectives:
+        out["settled"] = out["settled"] and all(r.get("outlet_settled", True)
+                                                for r in results)
+    missing = [n for n in objectives if n not in out]
+    if missing:
+        raise InputError(f"objective {missing[0]!r} cannot be formed from the scenario "
+                         f"records (outlet_pressure_error_m needs an EPANET PRV location; "
+                         f"records stored before hydronet had outlet pressures lack them)")
     return out

@@ -6,7 +6,8 @@
     seed = 1
     network = "../networks/regulating_line.inp"   # relative to this file, or a bundled name
     card = "pilot-fcv-dn50"                       # the catalogue card being designed
-    setpoint_t_per_h = 30.0                       # the flow the valve should hold
+    setpoint_t_per_h = 30.0                       # the flow the valve should hold (needed
+                                                  # by the *_t_per_h objectives only)
 
     [locations]                 # exactly one of:
     links = ["V_PILOT"]         #   these links
@@ -29,6 +30,8 @@
 
     [objectives]
     names = ["response_time_s", "peak_flow_t_per_h", "flow_error_t_per_h"]
+    # or pressure objectives of the valve's outlet (its EPANET end node), for a pressure-
+    # reducing valve: names = ["outlet_pressure_error_m", "outlet_response_time_s"]
 
     [constraints]
     pipe_rating_MPa = 2.5            # the largest pressure anywhere must stay below this
@@ -57,6 +60,15 @@ is measured from; default the first event), ``band`` (settling band, 0.05) and `
 one of ``to_MPa``, ``to_head_m``, ``delta_m``), ``demand_step`` (``nodes`` = list or
 ``"all"``, ``at_s``, ``factor``), ``close_valve``/``open_valve`` (``link``, ``start_s``,
 ``duration_s``, ``final``).
+
+Objectives (:data:`OBJECTIVES`, all minimised, each the worst case over the scenarios):
+the flow ones are figures of the valve's flow [t/h]; the ``outlet_*`` ones of the gauge
+pressure head [m] (head - elevation) at the valve's outlet, the EPANET link's end node.
+``outlet_pressure_error_m`` is measured against the link's EPANET PRV setting, so every
+location must be an EPANET PRV: :func:`hydronet.optimise.problem.resolve_locations` raises
+InputError otherwise (before anything is simulated). ``setpoint_t_per_h`` may be left out
+when no ``*_t_per_h`` objective is asked for. The response times, peaks and overshoot need
+a transient scenario.
 """
 
 from __future__ import annotations
@@ -78,7 +90,14 @@ OBJECTIVES = {  # name -> what it is (all minimised)
     "peak_flow_t_per_h": "largest peak flow over the transient scenarios",
     "overshoot_percent": "largest (peak - stable) / stable over the transient scenarios",
     "flow_error_t_per_h": "worst |stable flow - setpoint| over all scenarios",
+    "outlet_pressure_error_m": "worst |stable outlet gauge pressure - the PRV's EPANET setting| "
+                               "over all scenarios",
+    "outlet_pressure_peak_m": "largest outlet gauge pressure over the transient scenarios",
+    "outlet_response_time_s": "worst response time of the outlet pressure over the transient "
+                              "scenarios",
 }
+DYNAMIC_OBJECTIVES = ("response_time_s", "peak_flow_t_per_h", "overshoot_percent",
+                      "outlet_pressure_peak_m", "outlet_response_time_s")  # need a transient
 SCHEME_OBJECTIVE = {"A": "response_time_s", "B": "peak_flow_t_per_h",
                     "C": "flow_error_t_per_h"}
 EVENT_KINDS = ("reservoir_step", "demand_step", "close_valve", "open_valve")
@@ -136,7 +155,7 @@ class Study:
     wave_speed: float
     card: str
     card_overrides: dict
-    setpoint_t_per_h: float
+    setpoint_t_per_h: float | None  # t/h; None when no flow objective needs it
     locations: dict
     variables: list[Variable]
     scenarios: list[Scenario]
@@ -202,7 +221,7 @@ def load_study(path: str | Path) -> Study:
         network_sha=hashlib.sha256(network.read_bytes()).hexdigest()[:16],
         wave_speed=r.number(data, "wave_speed_m_per_s", 1200.0, 1.0, 1e4),
         card=card_id, card_overrides=overrides,
-        setpoint_t_per_h=r.number(data, "setpoint_t_per_h", None, 0.0, 1e7),
+        setpoint_t_per_h=r.number(data, "setpoint_t_per_h", math.nan, 0.0, 1e7),
         locations=_locations(r, data),
         variables=_variables(r, data, card),
         scenarios=_scenarios(r, data),
@@ -221,7 +240,7 @@ def load_study(path: str | Path) -> Study:
         choose=str(verification.get("choose", "knee")),
         retries=r.integer(r.table(data, "execution"), "retries", 1, 0, "execution."),
     )
-    for name in ("pipe_rating_mpa", "vapour_pressure_head_m"):
+    for name in ("setpoint_t_per_h", "pipe_rating_mpa", "vapour_pressure_head_m"):
         if math.isnan(getattr(study, name)):
             setattr(study, name, None)
     if study.choose not in ("A", "B", "C", "knee"):
@@ -229,8 +248,11 @@ def load_study(path: str | Path) -> Study:
     if study.choose != "knee" and SCHEME_OBJECTIVE[study.choose] not in study.objectives:
         r.fail("verification.choose", f"= {study.choose!r} needs objective "
                                       f"{SCHEME_OBJECTIVE[study.choose]!r}")
+    flows = [n for n in study.objectives if n.endswith("_t_per_h")]
+    if flows and study.setpoint_t_per_h is None:
+        r.fail("setpoint_t_per_h", f"is missing (objectives {', '.join(flows)} need it)")
     transient = [s for s in study.scenarios if s.kind == "transient"]
-    dynamic = {"response_time_s", "peak_flow_t_per_h", "overshoot_percent"}
+    dynamic = set(DYNAMIC_OBJECTIVES)
     if dynamic & set(study.objectives) and not transient:
         r.fail("scenarios", "objectives " + ", ".join(sorted(dynamic & set(study.objectives)))
                + " need at least one transient scenario")
