@@ -258,3 +258,36 @@ def test_the_district_prv_example_loads():
     assert study.objectives == ["outlet_pressure_error_m", "outlet_response_time_s"]
     assert [s.kind for s in study.scenarios] == ["steady", "transient"]
     assert problem.resolve_locations(study) == [f"~@RV-{i}" for i in range(1, 6)]
+
+
+@pytest.mark.filterwarnings("ignore")  # dask's and the 1 m pipes' wave-speed warnings
+def test_a_pressure_study_runs_end_to_end(tmp_path):
+    """A one-round pressure study on the branch (3 DOE designs + the card's, surrogate gp,
+    one front member verified) writes per_node.csv with the simulated pressure objectives
+    of the chosen design (error below 1.5 m: the card holds its setting within that) and
+    no flow-response figure (no setpoint), without failures."""
+    from hydronet.optimise.driver import run_study
+
+    text = STUDY + """
+[doe]
+samples = 3
+[surrogate]
+name = "gp"
+cv_folds = 2
+[optimiser]
+name = "nsga2"
+population = 8
+generations = 3
+[verification]
+front_points = 1
+max_rounds = 1
+"""
+    result = run_study(_study(tmp_path, text), tmp_path / "out", workers=1)
+    node = result.per_node.iloc[0]
+    assert node["rounds"] == 1 and node["failed_designs"] == 0 and result.failures.empty
+    assert 0.0 <= node["outlet_pressure_error_m_simulated"] < 1.5
+    assert node["outlet_pressure_peak_m_simulated"] > SETTING - 1.5
+    assert {"outlet_pressure_error_m_baseline", "outlet_response_time_s_baseline"} <= \
+        set(result.per_node.columns)
+    assert (tmp_path / "out" / "pareto_V.png").is_file()
+    assert not (tmp_path / "out" / "response_V.png").exists()
