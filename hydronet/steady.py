@@ -64,6 +64,8 @@ PILOT_TOLERANCE = 1e-5  # relative mismatch of a pilot valve's flow and EPANET's
 # single-precision heads resolve about 1e-6 of a steep valve's flow)
 PILOT_ITERATIONS = 80
 LOG_K_RESOLUTION = 1e-8
+LOG_K_LIMITS = (math.log(1e-3), math.log(1e20))  # the stand-in TCV's loss coefficient range
+# (1e20 shuts even a 25 m bore to micro-litres per second)
 WARM_SETTLE = 0.5  # s of settling march from the previous iteration's valve state
 
 
@@ -126,8 +128,11 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
                 q_net = float(state.flow[lid])
                 r = (q_valve - q_net) / max(abs(q_net), abs(q_valve), 1e-9)
                 if abs(r) > PILOT_TOLERANCE and not _pinned(brackets[lid]):
-                    converged = False
-                    log_k[lid] = _next_log_k(brackets[lid], log_k[lid], r)
+                    step = _next_log_k(brackets[lid], log_k[lid], r)
+                    step = min(max(step, LOG_K_LIMITS[0]), LOG_K_LIMITS[1])
+                    if step != log_k[lid]:  # else: at a limit and pushing past it, the
+                        converged = False   # valve is shut (or wide open) there
+                        log_k[lid] = step
             wn.get_link(lid).initial_setting = math.exp(log_k[lid])
         if converged:
             state.pilots = states

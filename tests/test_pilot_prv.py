@@ -67,6 +67,30 @@ def test_holds_the_outlet_against_an_inlet_drop(tmp_path):
     assert np.isfinite(outlet.to_numpy()).all()
 
 
+def test_shuts_when_the_outlet_is_held_above_its_setting(tmp_path):
+    """Downstream a reservoir holds 120 m, above the 105.5 m setting: the pilot shuts the
+    valve and the steady state has it closed (a bug: the stand-in's loss grew without
+    bound and overflowed, as at ky10's ~@RV-1)."""
+    path = write_inp(tmp_path, "prv_shut", f"""
+[JUNCTIONS]
+J_IN   0  0
+J_OUT  0  0
+[RESERVOIRS]
+R_UP   {INLET}
+R_DN   120
+[PIPES]
+P_UP   R_UP   J_IN  1  100  0.05  0  Open
+P_DN   J_OUT  R_DN  1  100  0.05  0  Open
+[VALVES]
+V  J_IN  J_OUT  50  PRV  {SETTING}  0
+[TAGS]
+LINK  V  pilot-prv-dn50
+""")
+    state = hydronet.steady(hydronet.load(path))
+    assert abs(state.flow["V"]) < 1e-6
+    assert state.pilots["V"][0] < 1e-9  # the main valve on its seat [m]
+
+
 def test_a_setting_the_spring_cannot_hold_is_refused(tmp_path):
     """Setting 2 m: the 40 N/mm pilot spring would need a negative preload."""
     net = _branch(tmp_path, setting=SETTING)
