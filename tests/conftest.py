@@ -21,6 +21,27 @@ def write_inp(folder: Path, name: str, body: str, units: str = "LPS",
     return path
 
 
+def prv_branch_body(inlet: float = 150.0, setting: float = 105.5) -> str:
+    """.inp sections of a pilot PRV on a short branch: reservoir R_UP at ``inlet`` m, 1 m
+    of DN100, the PRV V (card pilot-prv-dn50) set to ``setting`` m, 1 m of DN100, a fixed
+    demand of 11 L/s at J_D (ky10's ~@RV-5 duty)."""
+    return f"""
+[JUNCTIONS]
+J_IN   0  0
+J_OUT  0  0
+J_D    0  11
+[RESERVOIRS]
+R_UP   {inlet}
+[PIPES]
+P_UP   R_UP   J_IN  1  100  0.05  0  Open
+P_DN   J_OUT  J_D   1  100  0.05  0  Open
+[VALVES]
+V  J_IN  J_OUT  50  PRV  {setting}  0
+[TAGS]
+LINK  V  pilot-prv-dn50
+"""
+
+
 def split_rig(folder: Path) -> Path:
     """The bundled Adelaide rig with its pipe split in two at a junction JM (mid-length):
     writes ``split.inp`` and its sidecar into ``folder``; returns the .inp's path."""

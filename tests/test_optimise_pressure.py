@@ -12,26 +12,12 @@ from hydronet.optimise.driver import error_floor
 from hydronet.optimise.study import OBJECTIVES, load_study
 from hydronet.transient.metrics import step_response
 
-from .conftest import write_inp
+from .conftest import prv_branch_body, write_inp
 
 SETTING = 105.5  # m, ky10's PRV ~@RV-5 (as tests/test_pilot_prv.py)
 INLET = 150.0  # m
 
-BRANCH = f"""
-[JUNCTIONS]
-J_IN   0  0
-J_OUT  0  0
-J_D    0  11
-[RESERVOIRS]
-R_UP   {INLET}
-[PIPES]
-P_UP   R_UP   J_IN  1  100  0.05  0  Open
-P_DN   J_OUT  J_D   1  100  0.05  0  Open
-[VALVES]
-V  J_IN  J_OUT  50  PRV  {SETTING}  0
-[TAGS]
-LINK  V  pilot-prv-dn50
-"""
+BRANCH = prv_branch_body(INLET, SETTING)
 
 STUDY = """
 name = "prv-branch"

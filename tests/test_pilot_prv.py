@@ -8,28 +8,14 @@ import pytest
 import hydronet
 from hydronet.network.catalogue import assign, catalogue
 
-from .conftest import write_inp
+from .conftest import prv_branch_body, write_inp
 
 SETTING = 105.5  # m, ky10's PRV ~@RV-5
 INLET = 150.0  # m: 45 m above the setting, so a 15 m drop leaves the valve room to open
 
 
 def _branch(tmp_path, setting=SETTING):
-    path = write_inp(tmp_path, "prv_branch", f"""
-[JUNCTIONS]
-J_IN   0  0
-J_OUT  0  0
-J_D    0  11
-[RESERVOIRS]
-R_UP   {INLET}
-[PIPES]
-P_UP   R_UP   J_IN  1  100  0.05  0  Open
-P_DN   J_OUT  J_D   1  100  0.05  0  Open
-[VALVES]
-V  J_IN  J_OUT  50  PRV  {setting}  0
-[TAGS]
-LINK  V  pilot-prv-dn50
-""")
+    path = write_inp(tmp_path, "prv_branch", prv_branch_body(INLET, setting))
     return hydronet.load(path)
 
 
