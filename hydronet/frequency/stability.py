@@ -67,10 +67,7 @@ def closed_loop_poles(valve_admittance: Callable[[complex], np.ndarray],
     ``valve_admittance(s)`` and ``port_impedance(s)`` return complex (2, 2) arrays at a
     complex frequency s [1/s]; ``extra_starts`` are more starting points (the valve's own
     poles, say)."""
-    eye = np.eye(2)
-
-    def charf(s: complex) -> complex:
-        return complex(np.linalg.det(eye + port_impedance(s) @ valve_admittance(s)))
+    charf = _characteristic(valve_admittance, port_impedance)
 
     wmax = 2.0 * np.pi * fmax
     starts = [complex(sigma, w) for w in np.arange(0.5 * comb_hz, fmax, comb_hz) * 2 * np.pi
@@ -98,10 +95,7 @@ def unstable_count(valve_admittance: Callable[[complex], np.ndarray],
     inside, which are the valve's own unstable open-loop poles (``open_loop_poles``; the
     network without the valve is passive). F is real on the real axis, so the upper half
     of the box is traced and the turn doubled."""
-    eye = np.eye(2)
-
-    def charf(s: complex) -> complex:
-        return complex(np.linalg.det(eye + port_impedance(s) @ valve_admittance(s)))
+    charf = _characteristic(valve_admittance, port_impedance)
 
     wmax = 2.0 * np.pi * fmax
     corners = [complex(sigma_max, 0.0), complex(sigma_max, wmax), complex(sigma_min, wmax),
@@ -133,6 +127,16 @@ def _turn_along(f: Callable[[complex], complex], a: complex, b: complex,
         if abs(step) < 0.1 * max_turn:
             h *= 2.0
     return turn
+
+
+def _characteristic(valve_admittance, port_impedance) -> Callable[[complex], complex]:
+    """F(s) = det(I + Z_n(s)·Y_v(s)), whose zeros are the closed-loop poles."""
+    eye = np.eye(2)
+
+    def charf(s: complex) -> complex:
+        return complex(np.linalg.det(eye + port_impedance(s) @ valve_admittance(s)))
+
+    return charf
 
 
 def _newton(f: Callable[[complex], complex], s: complex) -> complex | None:
