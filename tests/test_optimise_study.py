@@ -123,6 +123,10 @@ def write_study(folder, text: str = STUDY, name: str = "study.toml"):
     ('duration_s = 0.4', 'duration_s = 0.2', ["scenarios[1].duration_s", "outlast"]),
     ('delta_m = 20.0', 'delta_m = 20.0, to_MPa = 1.0', ["events[0].to_MPa", "exactly one"]),
     ('kind = "reservoir_step"', 'kind = "earthquake"', ["events[0].kind", "earthquake"]),
+    ('duration_s = 0.4', 'duration_s = 0.4\nfriction = "magic"',
+     ["scenarios[1].friction", "magic"]),
+    ('duration_s = 0.4', 'duration_s = 0.4\ncavitation = "boil"',
+     ["scenarios[1].cavitation", "boil"]),
     ('samples = 5', 'samples = 1', ["doe.samples", ">= 2"]),
     ('[constraints]', '[objectives]\nnames = ["beauty"]\n[constraints]',
      ["objectives.names", "beauty"]),
@@ -205,6 +209,25 @@ def test_spec_keys(tmp_path):
     assert problem.spec(study, "VA", d, s0)["key"] not in keys
     assert problem.spec(study, "VA", dict(d), s0)["key"] == problem.spec(study, "VA", d,
                                                                          s0)["key"]
+
+
+def test_scenario_friction_and_cavitation_reach_the_transient(tmp_path):
+    """A transient scenario's friction and cavitation models go to hydronet.Transient: with
+    DVCM no junction falls below the vapour head, while the plain run drops more than 1 m
+    below it; the evaluation key differs from the plain one."""
+    from hydronet.elements.cavity import vapour_gauge_head
+
+    text = STUDY.replace('duration_s = 0.4', 'duration_s = 0.4\ncavitation = "dvcm"', 1)
+    study = load_study(write_study(tmp_path, text))
+    plain = load_study(write_study(tmp_path, STUDY, name="plain.toml"))
+    d = {"K1_N_per_mm": 12.0, "K2_N_per_mm": 4.0}
+    spec = problem.spec(study, "VA", d, study.scenarios[1])
+    assert spec["scenario"]["cavitation"] == "dvcm"
+    assert spec["key"] != problem.spec(plain, "VA", d, plain.scenarios[1])["key"]
+    result = problem.simulate(spec)
+    assert result["min_pressure_head_m"] >= vapour_gauge_head(20.0) - 1e-6
+    without = problem.simulate(problem.spec(plain, "VA", d, plain.scenarios[1]))
+    assert without["min_pressure_head_m"] < vapour_gauge_head(20.0) - 1.0  # measured -13.4 m
 
 
 def test_settling_of_analytic_signals():

@@ -182,7 +182,9 @@ def simulate(spec: dict) -> dict:
                         stable_outlet_pressure_m=float(state.head[row["end"]]) - outlet_z,
                         setting_m=setting)
         sim = hydronet.Transient(net, dt=sc["dt_s"], duration=sc["duration_s"],
-                                 steady_state=state)
+                                 steady_state=state,
+                                 friction=sc.get("friction", "quasi-steady"),
+                                 cavitation=sc.get("cavitation"))
         _add_events(sim, net, sc, state)
         sim.record(nodes=[row["start"], row["end"]], links=[link])
         res = sim.run()

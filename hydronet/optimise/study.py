@@ -56,10 +56,12 @@
 Reservoir and other scenario keys: ``reservoir_head_m = {id = m}``, ``head_offset_m``
 (added to every reservoir: a network pressure level), ``t_step_s`` (the step the response
 is measured from; default the first event), ``band`` (settling band, 0.05) and ``tail_s``
-(the window of the stable value, 0.5 s). Events: ``reservoir_step`` (``node``, ``at_s`` and
-one of ``to_MPa``, ``to_head_m``, ``delta_m``), ``demand_step`` (``nodes`` = list or
-``"all"``, ``at_s``, ``factor``), ``close_valve``/``open_valve`` (``link``, ``start_s``,
-``duration_s``, ``final``).
+(the window of the stable value, 0.5 s), ``friction`` (a ``Transient`` friction model,
+default "quasi-steady") and ``cavitation`` ("dvcm" or "dgcm"; default none: then
+pressures below vapour are not physical and a vapour constraint judges them).
+Events: ``reservoir_step`` (``node``, ``at_s`` and one of ``to_MPa``, ``to_head_m``,
+``delta_m``), ``demand_step`` (``nodes`` = list or ``"all"``, ``at_s``, ``factor``),
+``close_valve``/``open_valve`` (``link``, ``start_s``, ``duration_s``, ``final``).
 
 Objectives (:data:`OBJECTIVES`, all minimised, each the worst case over the scenarios):
 the flow ones are figures of the valve's flow [t/h]; the ``outlet_*`` ones of the gauge
@@ -81,6 +83,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.errors import InputError
+from hydronet.transient.assemble import CAVITATION_MODELS, FRICTION_MODELS
 from hydronet.units import mpa_to_head
 
 UNITS = {"N/mm": 1e3, "N/m": 1.0, "mm": 1e-3, "m": 1.0, "kg": 1.0, "g": 1e-3, "MPa": 1e6,
@@ -133,13 +136,16 @@ class Scenario:
     t_step_s: float = 0.0
     band: float = 0.05
     tail_s: float = 0.5
+    friction: str = "quasi-steady"
+    cavitation: str | None = None
 
     def as_dict(self) -> dict:
         """Plain data (hashed into each evaluation's key, sent to workers)."""
         return dict(name=self.name, kind=self.kind, reservoir_heads=self.reservoir_heads,
                     head_offset_m=self.head_offset_m, duration_s=self.duration_s,
                     dt_s=self.dt_s, events=self.events, t_step_s=self.t_step_s,
-                    band=self.band, tail_s=self.tail_s)
+                    band=self.band, tail_s=self.tail_s, friction=self.friction,
+                    cavitation=self.cavitation)
 
 
 @dataclass
@@ -382,7 +388,8 @@ def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
         r.fail("scenarios", "needs at least one [[scenarios]] table")
     out, names = [], set()
     allowed = {"name", "kind", "reservoir_pressure_MPa", "reservoir_head_m", "head_offset_m",
-               "duration_s", "dt_s", "events", "t_step_s", "band", "tail_s"}
+               "duration_s", "dt_s", "events", "t_step_s", "band", "tail_s", "friction",
+               "cavitation"}
     for i, s in enumerate(items):
         where = f"scenarios[{i}]."
         if not isinstance(s, dict):
@@ -416,6 +423,14 @@ def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
             scenario.t_step_s = r.number(s, "t_step_s", first, 0.0, scenario.duration_s, where)
             scenario.band = r.number(s, "band", 0.05, 1e-6, 1.0, where)
             scenario.tail_s = r.number(s, "tail_s", 0.5, 1e-6, scenario.duration_s, where)
+            scenario.friction = s.get("friction", "quasi-steady")
+            if scenario.friction not in FRICTION_MODELS:
+                r.fail(where + "friction", f"= {scenario.friction!r}; expected one of "
+                                           f"{', '.join(FRICTION_MODELS)}")
+            scenario.cavitation = s.get("cavitation")
+            if scenario.cavitation not in CAVITATION_MODELS:
+                r.fail(where + "cavitation", f"= {scenario.cavitation!r}; expected one of "
+                                             f"{', '.join(m for m in CAVITATION_MODELS if m)}")
             if scenario.t_step_s + scenario.tail_s > scenario.duration_s:
                 r.fail(where + "duration_s", f"the run ({scenario.duration_s} s) must outlast "
                                              f"the step plus the tail window")
