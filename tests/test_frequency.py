@@ -156,18 +156,19 @@ P1  R1  J1  850  300  0.05  0  Open
 
 
 def test_reservoir_pipe_dead_end_resonances(tmp_path):
-    """Frictionless reservoir–pipe–dead end: Z = jB tan(ωL/a), resonances (2n-1)a/4L
+    """Frictionless (friction="none": the default steady view damps a pipe without flow by
+    its laminar slope) reservoir–pipe–dead end: Z = jB tan(ωL/a), resonances (2n-1)a/4L
     (Wylie & Streeter 1993, §12.3). The first 10 within 0.1 % (the issue's tolerance; they
     come out within 1e-8); Z itself within 1e-9 of jB tan(ωL/a)."""
     net = _dead_end(tmp_path)
     a, length = 1200.0, 850.0
     exact = (2 * np.arange(1, 11) - 1) * a / (4 * length)
-    found = hydronet.resonances(net, "J1", 7.0)
+    found = hydronet.resonances(net, "J1", 7.0, friction="none")
     assert len(found) == 10
     assert np.allclose(found, exact, rtol=1e-3)
     assert np.allclose(found, exact, rtol=1e-8)
     f = np.array([0.1, 0.5, 1.3])
-    z = hydronet.impedance(net, "J1", f)
+    z = hydronet.impedance(net, "J1", f, friction="none")
     assert np.allclose(z.to_numpy(), 1j * _b(0.3, a) * np.tan(2 * np.pi * f * length / a),
                        rtol=1e-9)
     assert z.index.name == "frequency_hz"

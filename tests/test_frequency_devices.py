@@ -49,3 +49,26 @@ def test_device_at_a_reservoir_or_unknown_node_is_refused(tmp_path):
         NetworkAdmittance(net, shunts={"R1": admittance_of("surge_tank", area=1.0)})
     with pytest.raises(hydronet.InputError, match="nope"):
         NetworkAdmittance(net, shunts={"nope": admittance_of("surge_tank", area=1.0)})
+
+
+def test_a_pipe_without_flow_is_damped_by_its_laminar_slope(tmp_path):
+    """The steady-friction view of a pipe that carries no flow: the slope of h_f ∝ Q² is
+    zero there, so the pipe would ring undamped; it gets the Poiseuille slope 32ν/(gD²A)
+    instead (the small-signal friction of water at rest). At a dead end's first resonance
+    a/4L the impedance is then finite and real, Z = B·tanh(γL) ≈ B/(αL) = 2B²/(R'·L) with
+    γ ≈ jω/a + α, α = R'/(2B) for light damping (R' the laminar slope), within 5 %."""
+    import numpy as np
+
+    from hydronet.frequency.admittance import NetworkAdmittance
+
+    net = _line(tmp_path)
+    a_wave = float(net.pipes.loc["P1", "wave_speed"])
+    area = math.pi * D**2 / 4.0
+    slope = 32.0 * 1.0e-6 / (9.80665 * D**2 * area)
+    b = a_wave / (9.80665 * area)
+    f1 = a_wave / (4.0 * L)
+    z = NetworkAdmittance(net).impedance_matrix(["J1"], 2j * math.pi * f1)[0, 0]
+    assert np.isfinite(z)
+    expected = 2.0 * b**2 / (slope * L)
+    assert abs(z.real - expected) < 0.05 * expected
+    assert abs(z.imag) < 0.01 * expected

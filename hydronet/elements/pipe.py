@@ -90,14 +90,20 @@ LAMINAR_REYNOLDS = 2300.0  # below this a pipe's small-signal friction is lamina
 KINEMATIC_VISCOSITY = 1.0e-6  # m²/s, water at 20 °C
 
 
-def linearised_resistance(headloss, flow, length, exponent: float = 2.0):
+def linearised_resistance(headloss, flow, length, exponent: float = 2.0, diameter=None,
+                          viscosity: float = KINEMATIC_VISCOSITY):
     """R = n·h_f/(|Q|·L) [s/m³ per m]: d(h_f/L)/dQ of a loss law h_f ∝ |Q|^n at the steady
-    head loss h_f [m] and flow Q [m³/s]; zero where the pipe carries no flow (the slope of
-    |Q|^n, n > 1, vanishes at Q = 0). Works on scalars and arrays."""
+    head loss h_f [m] and flow Q [m³/s]. The slope of |Q|^n (n > 1) vanishes at Q = 0; with
+    ``diameter`` [m] given, R is at least the laminar (Poiseuille) slope 32ν/(g·D²·A), the
+    small-signal friction of water at rest, so that a pipe without steady flow is not left
+    undamped. Works on scalars and arrays."""
     q = np.abs(np.asarray(flow, dtype=float))
     hf = np.abs(np.asarray(headloss, dtype=float))
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(q > 0.0, exponent * hf / (q * np.asarray(length, dtype=float)), 0.0)
+    if diameter is not None:
+        d = np.asarray(diameter, dtype=float)
+        r = np.maximum(r, 32.0 * viscosity / (G * d**2 * (np.pi * d**2 / 4.0)))
     return r
 
 

@@ -243,7 +243,8 @@ class NetworkAdmittance:
         exponent = pipe_law.HEADLOSS_EXPONENT.get(net.wn.options.hydraulic.headloss, 2.0)
         length = pipes["length"].to_numpy(dtype=float)
         dia = pipes["diameter"].to_numpy(dtype=float)
-        r_lin = pipe_law.linearised_resistance(hf, flows, length, exponent)
+        r_lin = pipe_law.linearised_resistance(hf, flows, length, exponent, diameter=dia,
+                                               viscosity=self.viscosity)
         reynolds = 4.0 * np.abs(flows) / (math.pi * dia * self.viscosity)
         pipe_entries = [[], [], [], []]
         keep_pipe = np.zeros((4, len(pipe_ids)), bool)

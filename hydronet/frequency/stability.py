@@ -21,6 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 NEWTON_ITERATIONS = 80
+GROWTH_RESOLUTION = 0.05  # 1/s: slower growth (doubling in more than 14 s) is not resolved.
+# With steady (frequency-independent) friction the network's higher modes are barely damped
+# (as in the quasi-steady transient), and a valve whose admittance has a negative real part
+# can nudge them just across the axis; friction="laminar" or "unsteady" damps them as real
+# pipes do (ky10's ~@RV-2 with the pilot PRV: 22 poles with growth between 0.001 and
+# 0.05 1/s under steady friction, none under laminar or unsteady friction).
 STEP_LIMIT = 60.0  # 1/s: largest Newton step in s, so a start does not jump to a far root
 
 
@@ -29,10 +35,10 @@ class Stability:
     """Closed-loop poles of a valve in its network and the verdict.
 
     poles : complex array [1/s], upper half-plane (and real axis), the least damped first
-    growth_rate : largest real part [1/s] (> 0: unstable)
+    growth_rate : largest real part [1/s] (> 0: it grows)
     frequency_hz : frequency of that pole [Hz]
-    damping_ratio : -Re/|s| of that pole (< 0: unstable)
-    stable : bool
+    damping_ratio : -Re/|s| of that pole (< 0: it grows)
+    stable : bool, False when a pole grows faster than GROWTH_RESOLUTION [1/s]
     """
 
     poles: np.ndarray
@@ -51,6 +57,10 @@ class Stability:
                     f"half-plane (argument principle), not located by the pole search")
         if len(self.poles) == 0:
             return "stable: no closed-loop pole found in the searched band"
+        if self.stable and self.growth_rate >= 0.0:
+            return (f"marginal: least-damped mode {self.frequency_hz:.2f} Hz grows at "
+                    f"{self.growth_rate:.3f} 1/s, below the resolution of "
+                    f"{GROWTH_RESOLUTION} 1/s (see GROWTH_RESOLUTION)")
         if self.stable:
             return (f"stable: least-damped mode {self.frequency_hz:.2f} Hz, damping ratio "
                     f"{self.damping_ratio:.3f}, decays at {-self.growth_rate:.2f} 1/s")
@@ -88,7 +98,7 @@ def closed_loop_poles(valve_admittance: Callable[[complex], np.ndarray],
 def unstable_count(valve_admittance: Callable[[complex], np.ndarray],
                    port_impedance: Callable[[complex], np.ndarray], fmax: float,
                    open_loop_poles=(), sigma_max: float = 200.0,
-                   sigma_min: float = 1e-3) -> int:
+                   sigma_min: float = GROWTH_RESOLUTION) -> int:
     """How many zeros of F(s) = det(I + Z_n·Y_v) lie in the box sigma_min < Re s <
     sigma_max, |Im s| < 2π·fmax: the winding number of F round the box (argument principle,
     traced adaptively so that no step turns F by more than 0.5 rad) plus the poles of F
@@ -165,7 +175,7 @@ def _newton(f: Callable[[complex], complex], s: complex) -> complex | None:
 def verdict_of(poles: np.ndarray, unstable: int | None = None) -> Stability:
     """The Stability record of a set of closed-loop poles (and, when known, the count of
     right-half-plane poles from the argument principle, which decides the verdict)."""
-    stable_found = len(poles) == 0 or poles[0].real < 0.0
+    stable_found = len(poles) == 0 or poles[0].real < GROWTH_RESOLUTION
     stable = stable_found if unstable is None else (unstable == 0 and stable_found)
     if len(poles) == 0:
         return Stability(poles, -np.inf, float("nan"), float("nan"), stable, unstable)
