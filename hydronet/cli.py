@@ -1,4 +1,4 @@
-"""The ``hydronet`` command: info, surge, demo, optimise.
+"""The ``hydronet`` command: info, surge, demo, spectrum, stability, optimise.
 
 Errors print one line and exit with status 1 (``--traceback`` shows the Python traceback).
 """
@@ -99,6 +99,17 @@ def _parser() -> argparse.ArgumentParser:
     spec.add_argument("--wave-speed", type=float, default=1200.0, help="m/s (default 1200)")
     spec.add_argument("--out", required=True, help="output folder")
     spec.set_defaults(func=_spectrum)
+
+    stab = sub.add_parser("stability", help="closed-loop stability of a pilot-operated valve "
+                          "where it is installed (poles, verdict, remedies)")
+    stab.add_argument("network", help="EPANET .inp file (the valve carries a pilot card)")
+    stab.add_argument("--valve", required=True, metavar="LINK", help="the valve's link id")
+    stab.add_argument("--fmax", type=float, default=40.0, help="highest frequency [Hz]")
+    stab.add_argument("--friction", default="steady",
+                      choices=["steady", "none", "laminar", "unsteady"])
+    stab.add_argument("--remedies", action="store_true",
+                      help="also rank card changes by what they do to the growth rate")
+    stab.set_defaults(func=_stability)
 
     opt = sub.add_parser("optimise", help="optimise a valve design per network location "
                          "(a study TOML: DOE, dask simulations, surrogate, verified front)")
@@ -225,6 +236,27 @@ def _spectrum(args) -> int:
     print(f"{len(found)} resonances at node {args.at} up to {args.fmax:g} Hz: {shown or '-'}")
     print(f"wrote {out}/ (spectrum.csv, resonances.csv, bode.png)")
     return 0
+
+
+def _stability(args) -> int:
+    import hydronet
+    from hydronet.frequency.stability import remedies
+
+    net = hydronet.load(args.network)
+    if not args.fmax > 0.0:
+        raise hydronet.InputError(f"--fmax must be a positive number of Hz, got {args.fmax}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        verdict = hydronet.stability(net, args.valve, fmax=args.fmax, friction=args.friction)
+        print(f"{net.name}, valve {args.valve}: {verdict.verdict}")
+        for pole in verdict.poles[:6]:
+            print(f"  pole {pole.real:10.3f} {pole.imag:+10.3f}j 1/s  "
+                  f"({abs(pole.imag) / 6.283185307179586:.3f} Hz)")
+        if args.remedies:
+            table = remedies(net, args.valve, fmax=args.fmax)
+            print("growth rate [1/s] with each card value x1.25 (up) and /1.25 (down):")
+            print(table.to_string(float_format=lambda v: f"{v:.3f}"))
+    return 0 if verdict.stable else 3
 
 
 def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:

@@ -6,7 +6,8 @@ import pandas as pd
 
 from hydronet.cli import main
 
-from .conftest import valve_line
+from .conftest import bundled, valve_line
+from .test_stability import UNSTABLE_DESIGN
 
 
 def test_surge_writes_results_and_figures(tmp_path, capsys):
@@ -39,3 +40,23 @@ def test_demo_runs_on_bundled_network(tmp_path, capsys):
     env = pd.read_parquet(out / "envelope.parquet")
     assert len(env) == 97  # Net3's nodes
     assert (env["head_max"] - env["head_min"]).max() > 10.0
+
+
+def test_stability_command(tmp_path, capsys):
+    """`hydronet stability NET --valve V`: the verdict, the poles, and exit status 0 when
+    stable (the card on its line), 3 when not, 1 with one line for a link without a pilot
+    card."""
+    line = str(bundled("regulating_line.inp"))
+    assert main(["stability", line, "--valve", "V_PILOT"]) == 0
+    out = capsys.readouterr().out
+    assert "stable" in out and "pole" in out
+    assert main(["stability", line, "--valve", "V_BALL"]) == 1
+    assert "V_BALL" in capsys.readouterr().err
+    # the first calibration (tests/test_stability.py): unstable on the line -> status 3
+    unstable = tmp_path / "line.inp"
+    unstable.write_text(bundled("regulating_line.inp").read_text())
+    (tmp_path / "line.toml").write_text(
+        bundled("regulating_line.toml").read_text() + "\n[valves.V_PILOT]\n" + "\n".join(
+            f"{k} = {v}" for k, v in UNSTABLE_DESIGN.items()) + "\n")
+    assert main(["stability", str(unstable), "--valve", "V_PILOT"]) == 3
+    assert "UNSTABLE" in capsys.readouterr().out
