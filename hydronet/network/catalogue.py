@@ -26,12 +26,12 @@ from __future__ import annotations
 
 import importlib.resources
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.elements import valve_family
 from hydronet.errors import InputError
+from hydronet.network.toml_file import read_toml
 
 
 @dataclass(frozen=True)
@@ -62,12 +62,7 @@ class Card:
 def load_card(path: str | Path) -> Card:
     """Read and validate one card file."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such card file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(path, "card")
     where = f"card {data.get('id', path.stem)!r} ({path})"
     for key in ("id", "model"):
         if not isinstance(data.get(key), str):

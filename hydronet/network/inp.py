@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import tempfile
-import tomllib
 from pathlib import Path
 
 import networkx as nx
@@ -24,6 +23,7 @@ import pandas as pd
 
 from hydronet.errors import InputError
 from hydronet.network.model import Network
+from hydronet.network.toml_file import read_toml
 
 DEFAULT_WAVE_SPEED = 1200.0  # m/s, a typical value for ductile iron / steel mains
 
@@ -205,10 +205,7 @@ def _read_sidecar(path: Path) -> dict:
     side = path.with_suffix(".toml")
     if not side.exists():
         return {}
-    try:
-        return tomllib.loads(side.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{side}: invalid TOML: {exc}") from exc
+    return read_toml(side, "sidecar")
 
 
 def _node_table(wn) -> pd.DataFrame:

@@ -78,11 +78,11 @@ from __future__ import annotations
 import hashlib
 import importlib.resources
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.errors import InputError
+from hydronet.network.toml_file import read_toml
 from hydronet.transient.assemble import CAVITATION_MODELS, FRICTION_MODELS
 from hydronet.units import mpa_to_head
 
@@ -200,12 +200,7 @@ class Study:
 def load_study(path: str | Path) -> Study:
     """Read and validate a study TOML file."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such study file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(path, "study")
     r = _Reader(path)
     unknown = sorted(set(data) - TOP_KEYS)
     if unknown:
