@@ -738,24 +738,24 @@ def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn,
 def weighting_update(cmode, p_off, Qnew, Qold, w_e, w_g, w_y, w_yu, pt):
     """Advance every point's weighting-function terms by the step's flow change (with a
     cavity model also those of the upstream-side flow)."""
-    n_terms = w_e.shape[1]
     for p in range(p_off.shape[0] - 1):
         for k in range(p_off[p], p_off[p + 1]):
-            dq = Qnew[k] - Qold[k]
-            total = 0.0
-            for j in range(n_terms):
-                y = w_e[p, j] * w_y[k, j] + w_g[p, j] * dq
-                w_y[k, j] = y
-                total += y
-            w_y[k, n_terms] = total
+            _recurse_terms(w_e[p], w_g[p], w_y[k], Qnew[k] - Qold[k])
             if cmode != NO_CAVITY:
-                dq = pt[k, CV_QU] - pt[k, CV_QUO]
-                total = 0.0
-                for j in range(n_terms):
-                    y = w_e[p, j] * w_yu[k, j] + w_g[p, j] * dq
-                    w_yu[k, j] = y
-                    total += y
-                w_yu[k, n_terms] = total
+                _recurse_terms(w_e[p], w_g[p], w_yu[k], pt[k, CV_QU] - pt[k, CV_QUO])
+
+
+@njit(cache=True)
+def _recurse_terms(decay, gain, terms, dq):
+    """One recursive step of a point's exponential terms y_j <- e_j·y_j + g_j·ΔQ, their sum
+    kept in the last slot of ``terms``."""
+    n_terms = decay.shape[0]
+    total = 0.0
+    for j in range(n_terms):
+        y = decay[j] * terms[j] + gain[j] * dq
+        terms[j] = y
+        total += y
+    terms[n_terms] = total
 
 
 @njit(cache=True)
