@@ -53,6 +53,7 @@ def test_predicted_oscillation_matches_the_transient_engine():
     assert not predicted.stable
     # the argument principle, independent of the pole search, counts one conjugate pair
     assert predicted.unstable_count == 2
+    assert type(predicted.stable) is bool  # plain data (a numpy bool broke the JSON report)
     frequency, growth = _growth_in_moc(net)
     assert growth > 0.0
     assert abs(predicted.frequency_hz - frequency) < 0.05 * frequency

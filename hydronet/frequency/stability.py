@@ -175,8 +175,8 @@ def _newton(f: Callable[[complex], complex], s: complex) -> complex | None:
 def verdict_of(poles: np.ndarray, unstable: int | None = None) -> Stability:
     """The Stability record of a set of closed-loop poles (and, when known, the count of
     right-half-plane poles from the argument principle, which decides the verdict)."""
-    stable_found = len(poles) == 0 or poles[0].real < GROWTH_RESOLUTION
-    stable = stable_found if unstable is None else (unstable == 0 and stable_found)
+    stable_found = bool(len(poles) == 0 or poles[0].real < GROWTH_RESOLUTION)
+    stable = stable_found if unstable is None else bool(unstable == 0 and stable_found)
     if len(poles) == 0:
         return Stability(poles, -np.inf, float("nan"), float("nan"), stable, unstable)
     worst = poles[0]
