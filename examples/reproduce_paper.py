@@ -85,10 +85,25 @@ def _at_inlet(net: hydronet.Network, mpa: float) -> hydronet.Network:
     return net
 
 
+def equilibrium(overrides: dict, mpa: float):
+    """(network, steady state) of the coupled valve-line equilibrium at an inlet pressure."""
+    net = _at_inlet(regulating_line(overrides), mpa)
+    return net, hydronet.steady(net)
+
+
 def stable_flow(overrides: dict, mpa: float) -> float:
     """Steady inlet flow [t/h] of the coupled valve-line equilibrium at an inlet pressure."""
-    state = hydronet.steady(_at_inlet(regulating_line(overrides), mpa))
+    return _flow(equilibrium(overrides, mpa)[1])
+
+
+def _flow(state) -> float:
     return m3_per_s_to_t_per_h(state.flow[VALVE])
+
+
+def _hunting(series) -> float:
+    """Peak-to-peak of a flow series [t/h] over its last HUNTING_WINDOW seconds."""
+    tail = series[series.index >= series.index[-1] - HUNTING_WINDOW]
+    return float(tail.max() - tail.min())
 
 
 def response(overrides: dict, mpa_from: float = 0.7, mpa_to: float = 1.6):
@@ -104,40 +119,39 @@ def response(overrides: dict, mpa_from: float = 0.7, mpa_to: float = 1.6):
 def figures(overrides: dict) -> dict:
     """The calibration figures of a design (penalised where the valve cannot settle)."""
     try:
-        out = {"stable_0.7": stable_flow(overrides, 0.7),
-               "stable_1.6": stable_flow(overrides, 1.6)}
+        ends = {p: equilibrium(overrides, p) for p in (0.7, 1.6)}
+        out = {f"stable_{p}": _flow(state) for p, (_, state) in ends.items()}
         step, flow, _ = response(overrides)
     except hydronet.HydronetError:
         return {name: 1e3 for name in TARGETS}
-    for p in (0.7, 1.6):
+    for p, (net, state) in ends.items():
         try:
-            growth = hydronet.stability(_at_inlet(regulating_line(overrides), p),
-                                        VALVE).growth_rate
+            growth = hydronet.stability(net, VALVE, steady_state=state).growth_rate
         except hydronet.HydronetError:
             growth = 10.0
         out[f"instability_{p}"] = max(0.0, growth + STABILITY_MARGIN)
-    tail = flow[flow.index >= flow.index[-1] - HUNTING_WINDOW]
     out.update(response_time_ms=step.response_time * 1000.0, peak=step.peak,
-               hunting=float(tail.max() - tail.min()))
+               hunting=_hunting(flow))
     return out
 
 
 def evaluate_design(overrides: dict) -> dict:
     """Stable flows over the pressure range and the step response of a design."""
-    flows = {f"{p:.1f}": stable_flow(overrides, p) for p in PRESSURES_MPA}
+    ends = {p: equilibrium(overrides, p) for p in PRESSURES_MPA}
+    flows = {f"{p:.1f}": _flow(state) for p, (_, state) in ends.items()}
     deviation = max(abs(q - DESIGN_T_PER_H) for q in flows.values())
     step, series, res = response(overrides)
-    tail = series[series.index >= series.index[-1] - HUNTING_WINDOW]
     verdicts = {}
     for p in (PRESSURES_MPA[0], PRESSURES_MPA[-1]):
-        s = hydronet.stability(_at_inlet(regulating_line(overrides), p), VALVE)
+        net, state = ends[p]
+        s = hydronet.stability(net, VALVE, steady_state=state)
         verdicts[f"{p:.1f}"] = dict(stable=s.stable, growth_rate_per_s=s.growth_rate,
                                     frequency_hz=s.frequency_hz, verdict=s.verdict)
     return dict(stable_flow_t_per_h=flows, largest_deviation_t_per_h=deviation,
                 accuracy_percent=100.0 * deviation / DESIGN_T_PER_H,
                 response=dict(response_time_ms=step.response_time * 1000.0,
                               peak_t_per_h=step.peak, stable_t_per_h=step.stable,
-                              hunting_peak_to_peak_t_per_h=float(tail.max() - tail.min())),
+                              hunting_peak_to_peak_t_per_h=_hunting(series)),
                 small_signal_stability=verdicts), series, res
 
 
