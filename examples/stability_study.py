@@ -35,6 +35,7 @@ import numpy as np
 import hydronet
 from hydronet.elements import pilot_valve
 from hydronet.frequency.stability import remedies
+from hydronet.transient.metrics import oscillation
 from hydronet.units import G, m3_per_s_to_t_per_h
 
 T_PER_H = m3_per_s_to_t_per_h(1.0)  # t/h per m³/s
@@ -88,14 +89,8 @@ def moc_growth(net: hydronet.Network, duration: float = 3.0):
     sim = hydronet.Transient(net, dt=0.001, duration=duration)
     sim.head_schedule("R_IN", [0.05, 0.06, 0.07], [71.5, 71.51, 71.5])
     q = sim.run().flow[VALVE]
-    y = (q - q.iloc[0]).loc[0.15:0.5]
-    t, v = y.index.to_numpy(), y.to_numpy()
-    crossings = t[1:][np.sign(v[1:]) != np.sign(v[:-1])]
-    freq = 1.0 / (2.0 * np.median(np.diff(crossings))) if len(crossings) > 3 else float("nan")
-    peaks = [i for i in range(1, len(v) - 1) if abs(v[i]) >= abs(v[i - 1])
-             and abs(v[i]) >= abs(v[i + 1]) and v[i] != 0.0]
-    growth = float(np.polyfit(t[peaks], np.log(np.abs(v[peaks])), 1)[0]) if peaks else 0.0
-    return q, growth, freq
+    found = oscillation(q, 0.15, 0.5)
+    return q, found.growth_rate, found.frequency_hz
 
 
 def valve_admittance(net, state, freqs):

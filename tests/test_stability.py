@@ -2,11 +2,11 @@
 the linear prediction against the transient engine, and the same valve stable on a short
 test bench but unstable on the paper's regulating line."""
 
-import numpy as np
 import pytest
 
 import hydronet
 from hydronet.frequency.stability import remedies, stability
+from hydronet.transient.metrics import oscillation
 
 from .conftest import bundled, write_inp
 
@@ -32,15 +32,9 @@ def _growth_in_moc(net, t0=0.15, t1=0.5):
     sim = hydronet.Transient(net, dt=0.001, duration=t1 + 0.05)
     sim.head_schedule("R_IN", [0.05, 0.06, 0.07], [71.5, 71.51, 71.5])
     q = sim.run().flow["V_PILOT"]
-    y = (q - q.iloc[0]).loc[t0:t1]
-    t, v = y.index.to_numpy(), y.to_numpy()
-    assert np.abs(v).max() < 0.03 * q.iloc[0]
-    crossings = t[1:][np.sign(v[1:]) != np.sign(v[:-1])]
-    frequency = 1.0 / (2.0 * np.median(np.diff(crossings)))
-    peaks = [i for i in range(1, len(v) - 1) if abs(v[i]) >= abs(v[i - 1])
-             and abs(v[i]) >= abs(v[i + 1])]
-    growth = np.polyfit(t[peaks], np.log(np.abs(v[peaks])), 1)[0]
-    return frequency, growth
+    assert (q - q.iloc[0]).loc[t0:t1].abs().max() < 0.03 * q.iloc[0]
+    found = oscillation(q, t0, t1)
+    return found.frequency_hz, found.growth_rate
 
 
 def test_predicted_oscillation_matches_the_transient_engine():

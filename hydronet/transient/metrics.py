@@ -39,3 +39,28 @@ def step_response(signal: pd.Series, t_step: float, band: float = 0.05,
         last_out = np.flatnonzero(outside)[-1]
         response = float(t[min(last_out + 1, len(t) - 1)] - t_step)
     return StepResponse(response_time=response, peak=float(y.max()), stable=stable)
+
+
+@dataclass(frozen=True)
+class Oscillation:
+    """Frequency [Hz] and exponential growth rate [1/s] (< 0: decay) of an oscillation."""
+
+    frequency_hz: float
+    growth_rate: float
+
+
+def oscillation(signal: pd.Series, t0: float, t1: float) -> Oscillation:
+    """The oscillation of ``signal`` (indexed by time [s]) about its first value, fitted in
+    t0..t1: frequency from the median spacing of its zero crossings, growth rate from a
+    log-linear fit of its peak magnitudes (for comparing a small-signal run with a
+    predicted pole). NaN frequency with fewer than four crossings, zero growth without
+    peaks."""
+    y = (signal - signal.iloc[0]).loc[t0:t1]
+    t, v = y.index.to_numpy(), y.to_numpy()
+    crossings = t[1:][np.sign(v[1:]) != np.sign(v[:-1])]
+    frequency = 1.0 / (2.0 * float(np.median(np.diff(crossings)))) if len(crossings) > 3 \
+        else float("nan")
+    peaks = [i for i in range(1, len(v) - 1) if abs(v[i]) >= abs(v[i - 1])
+             and abs(v[i]) >= abs(v[i + 1]) and v[i] != 0.0]
+    growth = float(np.polyfit(t[peaks], np.log(np.abs(v[peaks])), 1)[0]) if peaks else 0.0
+    return Oscillation(frequency_hz=frequency, growth_rate=growth)
