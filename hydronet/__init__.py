@@ -7,7 +7,17 @@
 >>> res = sim.run()
 """
 
-from hydronet.errors import HydronetError, InputError, ModelError, SimulationError
+from hydronet.errors import (
+    AssumptionWarning,
+    GridWarning,
+    HydronetError,
+    HydronetWarning,
+    InputError,
+    ModelError,
+    PlausibilityWarning,
+    SimulationError,
+    VapourWarning,
+)
 from hydronet.frequency.response import frequency_response, impedance, resonances
 from hydronet.frequency.stability import stability
 from hydronet.network import Network, load, read_inp
@@ -17,7 +27,9 @@ from hydronet.transient import Results, Transient
 __version__ = "0.1.0"
 
 __all__ = [
-    "HydronetError", "InputError", "ModelError", "Network", "Results", "SimulationError",
+    "AssumptionWarning", "GridWarning", "HydronetWarning", "PlausibilityWarning",
+    "VapourWarning", "HydronetError", "InputError", "ModelError", "Network", "Results",
+    "SimulationError",
     "SteadyState", "Transient", "load", "read_inp", "steady",
     "frequency_response", "impedance", "resonances", "stability",
 ]

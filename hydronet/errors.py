@@ -27,3 +27,26 @@ class SimulationError(HydronetError):
         super().__init__(message)
         self.time = time
         self.element = element
+
+
+class HydronetWarning(UserWarning):
+    """Base class of every warning hydronet issues (filter them all with this class)."""
+
+
+class AssumptionWarning(HydronetWarning):
+    """An input was estimated, not given (pump inertia, rated speed, Suter tables ...).
+
+    Each estimate is also listed in ``Results.stats["assumed"]``."""
+
+
+class VapourWarning(HydronetWarning):
+    """A run's pressure fell below the vapour pressure without a cavity model."""
+
+
+class PlausibilityWarning(HydronetWarning):
+    """A result or an input lies outside what water in a pipe network can physically do
+    (a pressure far beyond the network's rating, a wave speed above ~1,500 m/s ...)."""
+
+
+class GridWarning(HydronetWarning):
+    """The MOC grid adjusts many pipes' wave speeds beyond the tolerance."""
