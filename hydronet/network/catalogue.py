@@ -26,12 +26,13 @@ from __future__ import annotations
 
 import importlib.resources
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.elements import valve_family
 from hydronet.errors import InputError
-from hydronet.network.toml_file import read_toml
+from hydronet.network.toml_file import did_you_mean, read_toml
 
 
 @dataclass(frozen=True)
@@ -65,35 +66,93 @@ def load_card(path: str | Path) -> Card:
     data = read_toml(path, "card")
     where = f"card {data.get('id', path.stem)!r} ({path})"
     for key in ("id", "model"):
-        if not isinstance(data.get(key), str):
+        if not isinstance(data.get(key), str) or not data[key]:
             raise InputError(f"{where}: key {key!r} is missing or not a string")
     model = data["model"]
     if model not in valve_family.SCHEMA:
-        raise InputError(f"{where}: unknown model {model!r}; expected one of "
+        raise InputError(f"{where}: unknown model {model!r}"
+                         f"{did_you_mean(model, valve_family.SCHEMA)}; expected one of "
                          f"{', '.join(valve_family.SCHEMA)}")
-    sources = {k: v for k, v in _flatten(data).items() if k.split(".")[-1] == "source"}
+    if not isinstance(data.get("description", ""), str):
+        raise InputError(f"{where}: key 'description' must be a string")
+    flat = _flatten(data)
+    sources = {k: v for k, v in flat.items() if k.split(".")[-1] == "source"}
     if not sources:
         raise InputError(f"{where}: no 'source' given for its numbers")
-    params = {k: v for k, v in _flatten(data).items()
+    for key, value in sources.items():
+        if not isinstance(value, str) or not value.strip():
+            raise InputError(f"{where}: key {key!r} must be a non-empty string (the "
+                             f"reference of the numbers)")
+    params = {k: v for k, v in flat.items()
               if k not in ("id", "model", "description") and k.split(".")[-1] != "source"}
     return Card(id=data["id"], model=model, params=_validate(data["id"], model, params, where),
                 description=str(data.get("description", "")), sources=sources, path=path)
 
 
-def catalogue(*folders: str | Path) -> dict[str, Card]:
-    """Every card shipped with hydronet, plus those in ``folders``, by id."""
+class Catalogue(dict):
+    """Cards by id. A card file that does not load is kept aside in ``broken`` (id -> its
+    error): ``id in catalogue`` is True and looking it up raises that error, so a broken
+    card stops only what uses it; iterating shows the good cards only."""
+
+    def __init__(self, cards: dict, broken: dict):
+        super().__init__(cards)
+        self.broken = dict(broken)
+
+    def __contains__(self, key) -> bool:
+        return super().__contains__(key) or key in self.broken
+
+    def __missing__(self, key):
+        if key in self.broken:
+            raise InputError(self.broken[key])
+        raise KeyError(key)
+
+    def get(self, key, default=None):
+        """The card ``key``; a broken card raises its error."""
+        if key in self.broken:
+            raise InputError(self.broken[key])
+        return super().get(key, default)
+
+    def unknown(self, name: str, what: str = "card") -> str:
+        """'<what> 'x' is not in the catalogue (did you mean ...?)' for an unknown id."""
+        return f"{what} {name!r} is not in the catalogue{did_you_mean(name, self)} " \
+               f"({', '.join(sorted(self))})"
+
+
+def catalogue(*folders: str | Path) -> Catalogue:
+    """Every card shipped with hydronet, plus those in ``folders``, by id. A card that
+    does not load (bad TOML, unknown key, a value out of range, an id defined twice) is
+    set aside with its error (:class:`Catalogue`): only its users fail."""
     paths = [Path(str(p)) for p in importlib.resources.files("hydronet.components").iterdir()
              if str(p).endswith(".toml")]
     for folder in folders:
         paths += sorted(Path(folder).glob("*.toml"))
     cards: dict[str, Card] = {}
+    broken: dict[str, str] = {}
     for path in sorted(paths):
-        card = load_card(path)
+        try:
+            card = load_card(path)
+        except InputError as exc:
+            broken[_card_id_of(path)] = str(exc)
+            continue
+        if card.id in broken:
+            continue
         if card.id in cards and cards[card.id].path != path:
-            raise InputError(f"{path}: card id {card.id!r} already defined in "
-                             f"{cards[card.id].path}")
+            broken[card.id] = f"{path}: card id {card.id!r} already defined in " \
+                              f"{cards.pop(card.id).path}"
+            continue
         cards[card.id] = card
-    return cards
+    return Catalogue(cards, broken)
+
+
+def _card_id_of(path: Path) -> str:
+    """The id a card file claims (its ``id`` line), else its file name's stem."""
+    import tomllib
+
+    try:
+        claimed = tomllib.loads(path.read_text(encoding="utf-8")).get("id")
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        claimed = None
+    return claimed if isinstance(claimed, str) and claimed else path.stem
 
 
 def assign(net, link: str, card: str | Card, **overrides) -> Card:
@@ -105,7 +164,7 @@ def assign(net, link: str, card: str | Card, **overrides) -> Card:
     if isinstance(card, str):
         known = catalogue()
         if card not in known:
-            raise InputError(f"card {card!r} is not in the catalogue ({', '.join(known)})")
+            raise InputError(known.unknown(card))
         card = known[card]
     if overrides:
         card = card.with_overrides(overrides, f"assign({link!r})")
@@ -131,6 +190,14 @@ def set_to_setting(card: Card, setting_m: float, link: str, where: str) -> Card:
                                f"{where}: {link} set to its EPANET setting")
 
 
+def _as_float(value) -> float:
+    """float(value), ±inf for an integer too large for a float."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.copysign(math.inf, value)
+
+
 def _flatten(data: dict, prefix: str = "") -> dict:
     out = {}
     for key, value in data.items():
@@ -145,8 +212,15 @@ def _validate(card_id: str, model: str, params: dict, where: str) -> dict:
     schema = valve_family.SCHEMA[model]
     unknown = sorted(set(params) - set(schema))
     if unknown:
-        raise InputError(f"{where}: unknown key {unknown[0]!r} for model {model!r}; "
-                         f"expected {', '.join(sorted(schema))}")
+        key = unknown[0]
+        tables = {k.rsplit(".", 1)[0] for k in schema if "." in k}
+        if "." in key and key.rsplit(".", 1)[0] not in tables:
+            table = key.rsplit(".", 1)[0]
+            raise InputError(f"{where}: unknown table [{table}]"
+                             f"{did_you_mean(table, tables, brackets=True)} for model "
+                             f"{model!r}; expected keys {', '.join(sorted(schema))}")
+        raise InputError(f"{where}: unknown key {key!r}{did_you_mean(key, schema)} for model "
+                         f"{model!r}; expected {', '.join(sorted(schema))}")
     clean = {}
     for key, (kind, low, high, required) in schema.items():
         if key not in params:
@@ -155,19 +229,19 @@ def _validate(card_id: str, model: str, params: dict, where: str) -> dict:
             continue
         value = params[key]
         if kind is float:
-            if isinstance(value, bool) or not isinstance(value, int | float):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise InputError(f"{where}: key {key!r} must be a number, got {value!r}")
-            value = float(value)
+            value = _as_float(value)
             if not (math.isfinite(value) and low <= value <= high):
                 raise InputError(f"{where}: key {key!r} = {value} is outside [{low}, {high}]")
         elif kind is list:
             if not isinstance(value, list) or len(value) < 2 or not all(
-                    isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+                    isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
                 raise InputError(f"{where}: key {key!r} must be a list of at least two "
                                  f"numbers")
+            value = [_as_float(v) for v in value]
             if not all(low <= v <= high for v in value):
                 raise InputError(f"{where}: key {key!r} has values outside [{low}, {high}]")
-            value = [float(v) for v in value]
         elif kind is str and not isinstance(value, str):
             raise InputError(f"{where}: key {key!r} must be a string, got {value!r}")
         clean[key] = value
