@@ -12,6 +12,7 @@ Tables are pandas DataFrames indexed by EPANET id:
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -64,21 +65,29 @@ class Network:
         """All link ids: pipes, pumps, valves (in that order)."""
         return [*self.pipes.index, *self.pumps.index, *self.valves.index]
 
-    def link_kind(self, link_id: str) -> str:
-        """'pipe', 'pump' or 'valve' for a link id; raises InputError for an unknown id."""
-        from hydronet.errors import InputError
-
+    def link_kind(self, link_id: str | int) -> str:
+        """'pipe', 'pump' or 'valve' for a link id (an integer names the string id it
+        spells); raises InputError for an unknown id."""
+        link_id = self.link_id(link_id)
         for kind, table in (("pipe", self.pipes), ("pump", self.pumps), ("valve", self.valves)):
             if link_id in table.index:
                 return kind
-        raise InputError(f"{self.name}: no link with id {link_id!r}")
+        raise AssertionError(link_id)  # link_id() found it in one of the tables
 
-    def require_node(self, node_id: str) -> None:
-        """Raise InputError naming the network if ``node_id`` is not one of its nodes."""
-        from hydronet.errors import InputError
+    def require_node(self, node_id: str | int) -> str:
+        """The node id ``node_id`` names (see :meth:`node_id`); InputError naming the
+        network if it is not one of its nodes."""
+        return self.node_id(node_id)
 
-        if node_id not in self.nodes.index:
-            raise InputError(f"{self.name}: no node with id {node_id!r}")
+    def node_id(self, node: str | int) -> str:
+        """The string id of a node given as its id or as an integer spelling it
+        (``10`` -> ``"10"``); InputError (with a close match) for an unknown id."""
+        return _resolve(node, self.nodes.index, "node", self.name)
+
+    def link_id(self, link: str | int) -> str:
+        """The string id of a link (pipe, pump or valve) given as its id or as an integer
+        spelling it (``335`` -> ``"335"``); InputError for an unknown id."""
+        return _resolve(link, self.links, "link", self.name)
 
     def summary(self) -> str:
         """A short human-readable description: element counts and pipe statistics."""
@@ -105,3 +114,19 @@ class Network:
                 f"wave speed {p['wave_speed'].min():.0f}–{p['wave_speed'].max():.0f} m/s"
             )
         return "\n".join(lines)
+
+
+def _resolve(given, ids, what: str, network: str) -> str:
+    """The id of ``ids`` that ``given`` names: itself, or str(given) for an integer
+    (EPANET ids are strings; ``net.require_node(10)`` means node "10")."""
+    from hydronet.errors import InputError
+    from hydronet.network.toml_file import did_you_mean
+
+    ids = pd.Index(ids)
+    if isinstance(given, str) and given in ids:
+        return given
+    if isinstance(given, numbers.Integral) and not isinstance(given, bool) \
+            and str(int(given)) in ids:
+        return str(int(given))
+    raise InputError(f"{network}: no {what} with id {given!r}"
+                     f"{did_you_mean(str(given), ids) if len(ids) < 5000 else ''}")
