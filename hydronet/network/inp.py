@@ -1,6 +1,7 @@
 """Read EPANET .inp files (through wntr) into a :class:`Network`, all in SI.
 
-A sidecar ``<name>.toml`` beside the .inp may set per-pipe wave speeds and pump data::
+A sidecar ``<name>.toml`` beside the .inp may set per-pipe wave speeds, pump data, valve
+cards and surge devices (:mod:`hydronet.network.sidecar`)::
 
     [wave_speed]          # m/s
     default = 1100.0      # optional, overrides the load() argument
@@ -10,22 +11,43 @@ A sidecar ``<name>.toml`` beside the .inp may set per-pipe wave speeds and pump 
     inertia_kg_m2 = 12.0          # WR² of pump + motor
     rated_speed_rpm = 1480.0
     efficiency = 0.8              # at the rated point
+
+Everything is checked before anything runs: the .inp line by line
+(:mod:`hydronet.network.inp_check`), the sidecar strictly, then the SI tables (finite,
+positive lengths, diameters, roughness and wave speeds; finite elevations and demands);
+each fault is an InputError naming the file, the line and the element. A wave speed above
+what water in any pipe can carry (:data:`MAX_PLAUSIBLE_WAVE_SPEED`) is warned
+(:class:`~hydronet.errors.PlausibilityWarning`), not refused.
 """
 
 from __future__ import annotations
 
+import importlib.resources
 import math
+import re
 import tempfile
+import warnings
 from pathlib import Path
 
 import networkx as nx
 import pandas as pd
 
-from hydronet.errors import InputError
+from hydronet.errors import HydronetWarning, InputError, PlausibilityWarning
+from hydronet.network import inp_check
 from hydronet.network.model import Network
-from hydronet.network.toml_file import read_toml
+from hydronet.network.sidecar import (
+    SITE_KEYS,
+    check_ids,
+    finite_positive,
+    read_sidecar,
+    sidecar_path,
+)
+from hydronet.network.toml_file import did_you_mean, listing
 
 DEFAULT_WAVE_SPEED = 1200.0  # m/s, a typical value for ductile iron / steel mains
+MAX_PLAUSIBLE_WAVE_SPEED = 1500.0  # m/s: water's own sound speed (~1,480 m/s at 20 °C, in
+# a rigid pipe; a pipe's elasticity only lowers it). Above it, a unit slip (ft/s) is likely.
+FT_PER_M = 1.0 / 0.3048
 
 
 def load(path: str | Path, wave_speed: float = DEFAULT_WAVE_SPEED) -> Network:
@@ -34,7 +56,9 @@ def load(path: str | Path, wave_speed: float = DEFAULT_WAVE_SPEED) -> Network:
     Parameters
     ----------
     path : str or Path
-        The EPANET .inp file. A sidecar ``<stem>.toml`` beside it is read when present.
+        The EPANET .inp file. A bare file name that is not in the current folder names a
+        network shipped with hydronet (``hydronet.load("Net3.inp")``). A sidecar
+        ``<stem>.toml`` beside it is read when present.
     wave_speed : float
         Pressure-wave speed for every pipe [m/s]; the sidecar may override it per pipe.
     """
@@ -43,33 +67,52 @@ def load(path: str | Path, wave_speed: float = DEFAULT_WAVE_SPEED) -> Network:
 
 def read_inp(path: str | Path, wave_speed: float = DEFAULT_WAVE_SPEED) -> Network:
     """Read ``path`` with wntr and build the :class:`Network` tables (see :func:`load`)."""
-    path = Path(path)
+    path = resolve_path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
     if path.is_dir():
         raise InputError(f"{path}: is a directory, expected an EPANET .inp file")
-    text = path.read_text(errors="replace")
+    text = _read_text(path)
     if not text.strip():
         raise InputError(f"{path}: the file is empty, expected an EPANET .inp file")
-    if not _finite_positive(wave_speed):
+    if not finite_positive(wave_speed) or isinstance(wave_speed, bool):
         raise InputError(f"wave_speed must be a positive number of m/s, got {wave_speed!r}")
     wn = _read_with_wntr(path, text)
-    sidecar = _read_sidecar(path)
-    net = from_wntr(wn, name=path.stem, wave_speed=wave_speed, sidecar=sidecar, source=path)
-    return net
+    side = sidecar_path(path)
+    sidecar = read_sidecar(side) if side.is_file() else {}
+    return from_wntr(wn, name=path.stem, wave_speed=float(wave_speed), sidecar=sidecar,
+                     source=path, text=text)
+
+
+def resolve_path(path: str | Path) -> Path:
+    """``path``, or the bundled network of that name when ``path`` is a bare file name
+    that does not exist here (``"Net3.inp"`` -> hydronet/networks/Net3.inp)."""
+    path = Path(path)
+    if path.exists() or path.name != str(path) or not path.name:
+        return path
+    bundled = Path(str(importlib.resources.files("hydronet.networks") / path.name))
+    return bundled if bundled.is_file() else path
 
 
 def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
-              sidecar: dict | None = None, source: Path | None = None) -> Network:
-    """Build a :class:`Network` from a wntr ``WaterNetworkModel`` (already in SI)."""
+              sidecar: dict | None = None, source: Path | None = None,
+              text: str | None = None) -> Network:
+    """Build a :class:`Network` from a wntr ``WaterNetworkModel`` (already in SI);
+    ``sidecar`` is :func:`hydronet.network.sidecar.read_sidecar`'s result and ``text``
+    the .inp's text (to name lines in errors)."""
     sidecar = sidecar or {}
     where = str(source) if source else name
+    side = sidecar_path(source) if source else Path(f"{name}.toml")
+    lines = _Lines(where, text)
     nodes = _node_table(wn)
     pipes = _pipe_table(wn)
-    pumps = _pump_table(wn, sidecar.get("pumps", {}), where)
+    pumps = _pump_table(wn, sidecar.get("pumps", {}))
     valves = _valve_table(wn)
-    _apply_wave_speeds(pipes, wave_speed, sidecar.get("wave_speed", {}), where)
-    _validate(nodes, pipes, pumps, valves, where)
+    check_ids(sidecar, side, pipes.index, pumps.index, [*pipes.index, *pumps.index,
+                                                      *valves.index], nodes.index)
+    _apply_wave_speeds(pipes, wave_speed, sidecar.get("wave_speed", {}), side)
+    _validate(nodes, pipes, pumps, valves, lines)
+    _warn_wave_speeds(pipes, where)
     graph = nx.MultiDiGraph()
     graph.add_nodes_from(nodes.index)
     for kind, table in (("pipe", pipes), ("pump", pumps), ("valve", valves)):
@@ -77,12 +120,14 @@ def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
             graph.add_edge(row["start"], row["end"], key=lid, kind=kind)
     isolated = [n for n in graph.nodes if graph.degree(n) == 0]
     if isolated:
-        raise InputError(f"{where}: node {isolated[0]!r} is not connected to any link"
+        raise InputError(f"{lines.at('node', isolated[0])}: node {isolated[0]!r} is not "
+                         f"connected to any link"
                          + (f" (and {len(isolated) - 1} more)" if len(isolated) > 1 else ""))
-    options = {k: v for k, v in sidecar.items()
-               if k not in ("wave_speed", "valves", "devices")}
-    cards = _assign_cards(wn, sidecar.get("valves", {}), pipes, pumps, valves, where)
-    devices = _assign_devices(wn, sidecar.get("devices", {}), nodes, where)
+    options = {"pumps": sidecar["pumps"]} if sidecar.get("pumps") else {}
+    tags = _tags(wn, lines)
+    cards = _assign_cards(tags, sidecar.get("valves", {}), pipes, pumps, valves, side,
+                          where)
+    devices = _assign_devices(tags, sidecar.get("devices", {}), side)
     for pid, card in cards.items():
         if card.model == "check" and pid in pipes.index:
             pipes.loc[pid, "status"] = "cv"  # a check card makes the pipe a check-valve pipe
@@ -91,53 +136,129 @@ def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
                    devices=devices)
 
 
-def _assign_devices(wn, table: dict, nodes, where: str) -> dict:
+class _Lines:
+    """Names an element's line in the .inp (``file:line``), or just the file."""
+
+    SECTIONS = {"node": ("JUNCTIONS", "RESERVOIRS", "TANKS"), "pipe": ("PIPES",),
+                "pump": ("PUMPS",), "valve": ("VALVES",), "demand": ("DEMANDS", "JUNCTIONS"),
+                "emitter": ("EMITTERS", "JUNCTIONS"), "curve": ("CURVES",),
+                "tag node": ("TAGS NODE",), "tag link": ("TAGS LINK",)}
+
+    def __init__(self, where: str, text: str | None):
+        self.where = where
+        self.index = inp_check.locate(text) if text else {}
+
+    def at(self, kind: str, eid: str) -> str:
+        """'file:line: [SECTION]' of element ``eid`` (of ``kind``), or 'file'."""
+        for section in self.SECTIONS[kind]:
+            line = self.index.get((section, eid))
+            if line:
+                return f"{self.where}:{line}: [{section.split()[0]}]"
+        return self.where
+
+
+def _read_text(path: Path) -> str:
+    """The file's text (UTF-8); InputError naming the line of an undecodable byte."""
+    raw = path.read_bytes()
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path}:{line}: byte 0x{raw[exc.start]:02x} is not UTF-8 text "
+                         f"(binary data, or another encoding: save the file as UTF-8)"
+                         ) from None
+
+
+def _tags(wn, lines: _Lines) -> dict:
+    """The [TAGS] that name catalogue cards: {"node": {id: card}, "link": {id: card}}.
+    A device card on a LINK line or a valve card on a NODE line is an InputError; a tag
+    that nearly spells a card is warned (it is otherwise an ordinary EPANET tag)."""
+    from hydronet.elements.surge_devices import KINDS
+    from hydronet.network.catalogue import catalogue
+
+    known = catalogue()
+    found: dict[str, dict] = {"node": {}, "link": {}}
+    for kind, elements in (("node", wn.nodes()), ("link", wn.links())):
+        for eid, element in elements:
+            tag = element.tag
+            if not isinstance(tag, str) or not tag:
+                continue
+            where = f"{lines.at('tag ' + kind, eid)} {kind.upper()} {eid} {tag}"
+            if tag not in known:
+                hint = did_you_mean(tag, known)
+                if hint:
+                    warnings.warn(HydronetWarning(
+                        f"{where}: {tag!r} is no catalogue card{hint}; the tag is ignored"),
+                        stacklevel=4)
+                continue
+            card = known[tag]  # a broken card raises its own error here
+            is_device = card.model in KINDS
+            if kind == "link" and is_device:
+                raise InputError(f"{where}: {tag!r} is a surge-device card (model "
+                                 f"{card.model!r}); it belongs on a NODE line "
+                                 f"(NODE <junction id> {tag})")
+            if kind == "node" and not is_device:
+                raise InputError(f"{where}: {tag!r} is a valve card (model {card.model!r}); "
+                                 f"it belongs on a LINK line (LINK <valve or pipe id> {tag})")
+            found[kind][eid] = card
+    return found
+
+
+def _assign_devices(tags: dict, table: dict, side: Path) -> dict:
     """Surge devices by node id: the .inp's ``[TAGS] NODE <id> <device card>`` and the
     sidecar's ``[devices.<node>] card = ...`` (with parameter overrides, e.g. a one-way
     tank's ``level_m``) -> (card id, overrides). ``Transient`` places them."""
     from hydronet.elements.surge_devices import KINDS
     from hydronet.network.catalogue import catalogue
 
-    known = {cid: c for cid, c in catalogue().items() if c.model in KINDS}
-    devices: dict[str, tuple[str, dict]] = {}
-    for nid, node in wn.nodes():
-        if node.tag and node.tag in known:
-            devices[nid] = (node.tag, {})
+    devices: dict[str, tuple[str, dict]] = {nid: (card.id, {})
+                                            for nid, card in tags["node"].items()}
+    if not table:
+        return devices
+    known = catalogue()
+    device_cards = sorted(cid for cid, c in known.items() if c.model in KINDS)
     for nid, entry in table.items():
         entry = dict(entry)
-        if nid not in nodes.index:
-            raise InputError(f"{where} sidecar: [devices.{nid}] names no node of the network")
+        where = f"{side}: [devices.{nid}]"
         name = entry.pop("card", devices.get(nid, (None, {}))[0])
-        if name is None or name not in known:
-            raise InputError(f"{where} sidecar: [devices.{nid}] needs card = \"<device card>\""
-                             f" (one of {', '.join(sorted(known))})")
+        if name is None:
+            raise InputError(f"{where} needs card = \"<device card>\" (one of "
+                             f"{', '.join(device_cards)})")
+        if name not in known or known[name].model not in KINDS:
+            what = "not in the catalogue" if name not in known else \
+                f"a valve card (model {known[name].model!r}), not a device card"
+            raise InputError(f"{where} key `card`: {name!r} is {what}"
+                             f"{did_you_mean(name, device_cards)}; expected a device card "
+                             f"(one of {', '.join(device_cards)})")
+        params = {k: v for k, v in entry.items() if k not in SITE_KEYS}
+        known[name].with_overrides(params, where)  # checks the overrides' keys and ranges
         devices[nid] = (name, entry)
     return devices
 
 
-def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
+def _assign_cards(tags: dict, table: dict, pipes, pumps, valves, side: Path,
+                  where: str) -> dict:
     """Cards by link id: the .inp's [TAGS] naming a catalogued card, then the sidecar's
     ``[valves.<id>] card = ...`` (which may override the card's parameters)."""
+    from hydronet.elements.surge_devices import KINDS
     from hydronet.network.catalogue import catalogue, set_to_setting
 
-    known = catalogue()
-    assigned = {}
+    assigned = dict(tags["link"])
     explicit_preload: set[str] = set()
-    for lid, link in wn.links():
-        if link.tag and link.tag in known:
-            assigned[lid] = known[link.tag]
+    known = catalogue() if table else {}
     for lid, entry in table.items():
         entry = dict(entry)
-        if lid not in pipes.index and lid not in valves.index and lid not in pumps.index:
-            raise InputError(f"{where} sidecar: [valves.{lid}] names no link of the network")
+        at = f"{side}: [valves.{lid}]"
         name = entry.pop("card", None)
         if name is None and lid not in assigned:
-            raise InputError(f"{where} sidecar: [valves.{lid}] needs card = \"<card id>\"")
+            raise InputError(f"{at} needs card = \"<card id>\"")
         if name is not None and name not in known:
-            raise InputError(f"{where} sidecar: [valves.{lid}] card {name!r} is not in the "
-                             f"catalogue ({', '.join(sorted(known))})")
+            raise InputError(f"{at} key `card`: {known.unknown(name)}")
         card = known[name] if name is not None else assigned[lid]
-        assigned[lid] = card.with_overrides(entry, f"{where} sidecar [valves.{lid}]")
+        if card.model in KINDS:
+            raise InputError(f"{at} key `card`: {card.id!r} is a surge-device card; put it "
+                             f"on a node ([devices.<node id>] card = \"{card.id}\")")
+        assigned[lid] = card.with_overrides(entry, at)
         if "pilot_spring_preload_m" in entry:
             explicit_preload.add(lid)
     for lid, card in list(assigned.items()):
@@ -155,57 +276,76 @@ def _assign_cards(wn, table: dict, pipes, pumps, valves, where: str) -> dict:
     return assigned
 
 
-def _finite_positive(x) -> bool:
-    try:
-        return math.isfinite(float(x)) and float(x) > 0.0
-    except (TypeError, ValueError):
-        return False
-
-
 def _read_with_wntr(path: Path, text: str):
     import wntr
 
-    from hydronet.network.inp_check import find_fault
-
     if "[" not in text:
         raise InputError(f"{path}: no [SECTION] headers found, expected an EPANET .inp file")
-    fault = find_fault(path, text)
+    fault = inp_check.find_fault(path, text)
     if fault:
+        if fault.endswith("entries") and _looks_like_toml(text):
+            raise InputError(f"{path}: expected an EPANET .inp file, got what looks like a "
+                             f"TOML file (a sidecar, card or study?)")
         raise InputError(fault)
+    missing = _missing_options(text)
     try:
-        if "[OPTIONS]" in text.upper():
-            return wntr.network.WaterNetworkModel(str(path))
-        # EPANET's defaults (GPM, H-W) apply without [OPTIONS]; wntr needs them spelled out
-        with tempfile.TemporaryDirectory(prefix="hydronet-inp-") as tmp:
-            copy = Path(tmp) / path.name
-            copy.write_text("[OPTIONS]\nUnits GPM\nHeadloss H-W\n\n" + text)
-            return wntr.network.WaterNetworkModel(str(copy))
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "Changing the headloss formula")
+            if not missing:
+                return wntr.network.WaterNetworkModel(str(path))
+            # EPANET's defaults (GPM, H-W) apply to what [OPTIONS] leaves out; wntr needs
+            # them spelled out
+            with tempfile.TemporaryDirectory(prefix="hydronet-inp-") as tmp:
+                copy = Path(tmp) / path.name
+                copy.write_text("[OPTIONS]\n" + "".join(f"{m}\n" for m in missing) + text,
+                                encoding="utf-8")
+                return wntr.network.WaterNetworkModel(str(copy))
     except Exception as exc:  # wntr raises many kinds; report them as one input error
-        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        line = _guess_line(text, message)
+        cause = exc
+        while cause.__cause__ is not None:  # wntr's "errors in input file" hides the cause
+            cause = cause.__cause__
+        message = str(cause).strip().splitlines()[0] if str(cause).strip() else \
+            type(cause).__name__
+        offset = len(missing) + 1 if missing else 0
+        line = _guess_line(text, message, offset)
+        message = re.sub(r",? at line \d+:?", "", message)
         where = f"{path}:{line}" if line else f"{path}"
         raise InputError(f"{where}: cannot read EPANET input: {message}") from exc
 
 
-def _guess_line(text: str, message: str) -> int | None:
-    """The line number wntr names in its message, or the first line holding a quoted token."""
-    import re
+def _missing_options(text: str) -> list[str]:
+    """The [OPTIONS] lines wntr needs that ``text`` leaves out (EPANET's defaults)."""
+    given = {tokens[0].upper() for _, section, tokens in inp_check.sections_of(text)
+             if section in ("OPTIONS", "OPTION")}
+    missing = []
+    if "UNITS" not in given:
+        missing.append("Units GPM")
+    if "HEADLOSS" not in given:
+        missing.append("Headloss H-W")
+    return missing
 
+
+def _looks_like_toml(text: str) -> bool:
+    import tomllib
+
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        return False
+    return True
+
+
+def _guess_line(text: str, message: str, offset: int = 0) -> int | None:
+    """The line number wntr names in its message (less the ``offset`` lines put in front
+    of the file), or the first line holding a quoted token."""
     m = re.search(r"line (\d+)", message)
-    if m:
-        return int(m.group(1))
+    if m and int(m.group(1)) > offset:
+        return int(m.group(1)) - offset
     for token in re.findall(r"'([^']+)'", message):
-        for number, line in enumerate(text.splitlines(), start=1):
+        for number, line in enumerate(inp_check.lines_of(text), start=1):
             if token in line.split(";")[0].split():
                 return number
     return None
-
-
-def _read_sidecar(path: Path) -> dict:
-    side = path.with_suffix(".toml")
-    if not side.exists():
-        return {}
-    return read_toml(side, "sidecar")
 
 
 def _node_table(wn) -> pd.DataFrame:
@@ -246,7 +386,7 @@ def _pipe_table(wn) -> pd.DataFrame:
     return table
 
 
-def _pump_table(wn, pump_options: dict, where: str) -> pd.DataFrame:
+def _pump_table(wn, pump_options: dict) -> pd.DataFrame:
     rows = {}
     for lid, p in wn.pumps():
         opts = pump_options.get(lid, {})
@@ -262,9 +402,6 @@ def _pump_table(wn, pump_options: dict, where: str) -> pd.DataFrame:
                          inertia=float(opts.get("inertia_kg_m2", math.nan)),
                          rated_speed_rpm=float(opts.get("rated_speed_rpm", 1480.0)),
                          efficiency=float(opts.get("efficiency", math.nan)))
-    unknown = set(pump_options) - set(rows)
-    if unknown:
-        raise InputError(f"{where} sidecar: [pumps] names unknown pump {sorted(unknown)[0]!r}")
     table = pd.DataFrame.from_dict(rows, orient="index",
                                    columns=["start", "end", "pump_type", "curve", "power",
                                             "speed", "status", "inertia", "rated_speed_rpm",
@@ -288,31 +425,95 @@ def _valve_table(wn) -> pd.DataFrame:
     return table
 
 
-def _apply_wave_speeds(pipes: pd.DataFrame, default: float, table: dict, where: str) -> None:
+def _apply_wave_speeds(pipes: pd.DataFrame, default: float, table: dict, side: Path) -> None:
+    """Every pipe's wave speed [m/s]: the sidecar's per-pipe value, its ``default``, or
+    the load() argument (the sidecar's values are checked by read_sidecar)."""
     table = dict(table)
     default = table.pop("default", default)
-    if not _finite_positive(default):
-        raise InputError(f"{where} sidecar: [wave_speed] default must be a positive m/s value")
     pipes["wave_speed"] = float(default)
     for pid, a in table.items():
-        if pid not in pipes.index:
-            raise InputError(f"{where} sidecar: [wave_speed] names unknown pipe {pid!r}")
-        if not _finite_positive(a):
-            raise InputError(f"{where} sidecar: wave speed of pipe {pid!r} must be positive, "
-                             f"got {a!r}")
         pipes.loc[pid, "wave_speed"] = float(a)
 
 
-def _validate(nodes, pipes, pumps, valves, where: str) -> None:
-    for col in ("length", "diameter"):
-        bad = pipes[~(pipes[col] > 0.0)]
-        if len(bad):
-            pid = bad.index[0]
-            raise InputError(f"{where}: pipe {pid!r} has {col} {bad[col].iloc[0]!r}; "
-                             f"expected a positive value")
-    bad = valves[~(valves["diameter"] > 0.0)]
-    if len(bad):
-        raise InputError(f"{where}: valve {bad.index[0]!r} has diameter "
-                         f"{bad['diameter'].iloc[0]!r}; expected a positive value")
+def _warn_wave_speeds(pipes: pd.DataFrame, where: str) -> None:
+    """PlausibilityWarning naming the pipes whose wave speed no water pipe can have."""
+    fast = pipes[pipes["wave_speed"] > MAX_PLAUSIBLE_WAVE_SPEED]
+    if not len(fast):
+        return
+    top = float(fast["wave_speed"].max())
+    named = listing(fast.index, limit=5) if len(fast) < len(pipes) or len(pipes) <= 5 \
+        else f"all {len(pipes)} pipes"
+    warnings.warn(PlausibilityWarning(
+        f"{where}: wave speed up to {top:g} m/s in {named}: above the ~1,480 m/s of water in "
+        f"a rigid pipe (a pipe's elasticity only lowers it), a likely unit slip "
+        f"({top / FT_PER_M:.0f} m/s if {top:g} was ft/s)"), stacklevel=4)
+
+
+def positive(values: pd.Series) -> pd.Series:
+    """Finite and > 0 (NaN fails)."""
+    return (values > 0.0) & (values < math.inf)
+
+
+def finite(values: pd.Series) -> pd.Series:
+    """Neither ±inf nor NaN."""
+    return (values > -math.inf) & (values < math.inf)
+
+
+def non_negative(values: pd.Series) -> pd.Series:
+    """Finite and >= 0 (NaN fails)."""
+    return (values >= 0.0) & (values < math.inf)
+
+
+def _validate(nodes, pipes, pumps, valves, lines: _Lines) -> None:
+    """Finite, physical SI values in every table; InputError naming line and element."""
+    def bad(table, column, ok):
+        values = table[column].astype(float)
+        wrong = table.index[~ok(values)]
+        return (wrong[0], values[wrong[0]]) if len(wrong) else None
+
+    checks = [
+        ("pipe", pipes, "length", positive, "length [m]", "a positive value"),
+        ("pipe", pipes, "diameter", positive, "diameter [m]", "a positive value"),
+        ("pipe", pipes, "roughness", positive, "roughness", "a positive value"),
+        ("pipe", pipes, "minor_loss", non_negative, "minor loss coefficient", "a value >= 0"),
+        ("pipe", pipes, "wave_speed", positive, "wave speed [m/s]", "a positive value"),
+        ("valve", valves, "diameter", positive, "diameter [m]", "a positive value"),
+        ("valve", valves, "minor_loss", non_negative, "minor loss coefficient",
+         "a value >= 0"),
+        ("node", nodes, "elevation", finite, "elevation (or head) [m]", "a finite value"),
+        ("demand", nodes, "base_demand", finite, "base demand [m³/s]",
+         "a finite value (negative is an inflow)"),
+        ("emitter", nodes, "emitter", non_negative, "emitter coefficient", "a value >= 0"),
+        ("pump", pumps, "speed", non_negative, "relative speed", "a value >= 0"),
+    ]
+    for kind, table, column, ok, what, expected in checks:
+        if not len(table):
+            continue
+        found = bad(table, column, ok)
+        if found:
+            eid, value = found
+            label = "node" if kind in ("demand", "emitter") else kind
+            raise InputError(f"{lines.at(kind, eid)} {label} {eid!r} has {what} {value!r}; "
+                             f"expected {expected}")
+    tanks = nodes[nodes["type"] == "tank"]
+    for column, what in (("init_level", "initial level"), ("min_level", "minimum level"),
+                         ("max_level", "maximum level"), ("tank_diameter", "diameter")):
+        found = bad(tanks, column, non_negative) if len(tanks) else None
+        if found:
+            raise InputError(f"{lines.at('node', found[0])} tank {found[0]!r} has {what} "
+                             f"{found[1]!r} m; expected a finite value >= 0")
+    for pid, row in pumps.iterrows():
+        if row["pump_type"] == "POWER" and not finite_positive(row["power"]):
+            raise InputError(f"{lines.at('pump', pid)} pump {pid!r} has power "
+                             f"{row['power']!r}; expected a positive value")
+        if not all(math.isfinite(q) and math.isfinite(h) for q, h in row["curve"]):
+            raise InputError(f"{lines.at('pump', pid)} pump {pid!r}: its head curve has a "
+                             f"non-finite point")
+    settings = valves[valves["valve_type"] != "GPV"]["setting"].astype(float)
+    wrong = settings.index[~settings.map(math.isfinite)] if len(settings) else []
+    if len(wrong):
+        raise InputError(f"{lines.at('valve', wrong[0])} valve {wrong[0]!r} has setting "
+                         f"{settings[wrong[0]]!r}; expected a finite value")
     if not ((nodes["type"] == "reservoir") | (nodes["type"] == "tank")).any():
-        raise InputError(f"{where}: the network has no reservoir or tank (no fixed head)")
+        raise InputError(f"{lines.where}: the network has no reservoir or tank (no fixed "
+                         f"head)")
