@@ -6,15 +6,18 @@ element's coefficients are derived from it so that, with no event, heads stay fl
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import pandas as pd
 
 from hydronet.elements.valve_family import PILOT_MODELS
-from hydronet.errors import ModelError
+from hydronet.errors import InputError, ModelError
 from hydronet.network.model import Network
 from hydronet.units import G
 
@@ -38,6 +41,7 @@ class SteadyState:
     demand: pd.Series
     status: pd.Series
     pilots: dict = field(default_factory=dict)  # pilot valve id -> equilibrium state
+    unbalanced: bool = False  # EPANET warned that its solution did not converge
 
     def __iter__(self):
         yield self.head
@@ -53,11 +57,16 @@ def steady(net: Network) -> SteadyState:
     valve's own static equilibrium passes at the heads around it, and the two are iterated
     to a fixed point (``PILOT_TOLERANCE`` on the valve flow). ``SteadyState.pilots`` holds
     each valve's equilibrium state for the transient.
+
+    A state EPANET did not converge to, or one no water network can be in (a head that
+    is not finite, a gauge pressure below ``MIN_PLAUSIBLE_PRESSURE``, a head above what
+    the sources and pumps can give) is an InputError naming the worst node
+    (:func:`check_plausible`).
     """
     pilots = {lid: c for lid, c in net.cards.items() if c.model in PILOT_MODELS}
-    if not pilots:
-        return _epanet(net.wn, net.name)
-    return _with_pilots(net, pilots)
+    state = _with_pilots(net, pilots) if pilots else _epanet(net.wn, net.name)
+    check_plausible(net, state)
+    return state
 
 
 PILOT_TOLERANCE = 1e-5  # relative mismatch of a pilot valve's flow and EPANET's (EPANET's
@@ -180,7 +189,9 @@ def _next_log_k(bracket: dict, u: float, r: float) -> float:
 
 
 def _epanet(wn, name: str) -> SteadyState:
-    """One EPANET snapshot of a wntr model."""
+    """One EPANET snapshot of a wntr model. EPANET's files go to a temporary folder; its
+    own scratch files (``enXXXXXX``, which it makes in the current folder) are removed
+    even when it fails. A failure is an InputError naming the node EPANET reports."""
     import wntr
 
     saved = (wn.options.time.duration, wn.options.time.report_timestep)
@@ -188,14 +199,23 @@ def _epanet(wn, name: str) -> SteadyState:
     try:
         with tempfile.TemporaryDirectory(prefix="hydronet-steady-") as tmp:
             prefix = os.path.join(tmp, "steady")
+            sim = wntr.sim.EpanetSimulator(wn)
             try:
-                results = wntr.sim.EpanetSimulator(wn).run_sim(file_prefix=prefix)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # wntr's; reported below instead
+                    results = sim.run_sim(file_prefix=prefix)
             except Exception as exc:
-                raise ModelError(f"{name}: EPANET could not solve the steady state: "
-                                 f"{str(exc).strip().splitlines()[0] if str(exc) else exc!r}"
-                                 ) from exc
+                _close(sim)  # deletes EPANET's scratch files in the current folder
+                message = str(exc).strip().splitlines()[0] if str(exc).strip() else repr(exc)
+                node = _reported_node(prefix + ".rpt")
+                raise InputError(f"{name}: EPANET could not solve the steady state: {message}"
+                                 + (f" (at node {node!r})" if node else "")) from exc
+            notes = list(getattr(getattr(sim, "enData", None), "errcodelist", []) or [])
     finally:
         wn.options.time.duration, wn.options.time.report_timestep = saved
+    if results.node["head"].shape[0] == 0:
+        raise InputError(f"{name}: EPANET returned no steady state (it stopped at t = 0)"
+                         + (f": {notes[0]}" if notes else ""))
     head = results.node["head"].iloc[0].astype(float)
     demand = results.node["demand"].iloc[0].astype(float)
     flow = results.link["flowrate"].iloc[0].astype(float)
@@ -203,4 +223,131 @@ def _epanet(wn, name: str) -> SteadyState:
     for s in (head, demand, flow, status):
         s.index = s.index.astype(str)
     head.name, flow.name, demand.name, status.name = "head", "flow", "demand", "status"
-    return SteadyState(head=head, flow=flow, demand=demand, status=status)
+    return SteadyState(head=head, flow=flow, demand=demand, status=status,
+                       unbalanced=any("unbalanced" in str(n) for n in notes))
+
+
+def _close(sim) -> None:
+    """Close wntr's EPANET project after a failed run (EPANET then deletes its scratch
+    files); a project that never opened needs nothing."""
+    project = getattr(sim, "enData", None)
+    if project is None:
+        return
+    with contextlib.suppress(Exception):  # closing after a failure is best effort
+        project.ENclose()
+
+
+def _reported_node(report: str) -> str | None:
+    """The node EPANET's report names in its failure ('ill-conditioned at node X')."""
+    import re
+
+    try:
+        text = Path(report).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return None
+    m = re.search(r"(?i)ill-conditioned at node (\S+)", text) or \
+        re.search(r"(?i)node (\S+) disconnected", text)
+    return m.group(1) if m else None
+
+
+MIN_PLAUSIBLE_PRESSURE = -100.0  # m of water (gauge): ten times a full vacuum. Water cannot
+# hold a tension below about -10 m; EPANET's demand-driven solution goes there when the
+# demands cannot be delivered, and far below it only for a disconnected or absurd input.
+HEAD_MARGIN = 10.0  # m above the highest head the sources and pumps can give
+PUMP_SHUTOFF_FACTOR = 1.5  # shut-off head / largest head-curve point, bound (EPANET: 4/3
+# for a one-point curve)
+MAX_GAUGE_PRESSURE = 1.0e4  # m: ~98 MPa, beyond any pipe, where no energy bound applies
+
+
+def check_plausible(net: Network, state: SteadyState) -> None:
+    """InputError naming the worst node when EPANET's steady state did not converge or
+    is not physical: a head that is not finite, a gauge pressure below
+    ``MIN_PLAUSIBLE_PRESSURE``, or a head above what the sources and pumps can give."""
+    nodes = net.nodes
+    head = state.head.reindex(nodes.index).astype(float)
+    pressure = head - nodes["elevation"]
+    free = nodes.index[nodes["type"] != "reservoir"]
+    bad = [n for n in free if not math.isfinite(head[n])]
+    if bad:
+        _implausible(net, bad[0], f"head {head[bad[0]]}", "EPANET gave no finite head "
+                     "(disconnected from every source?)")
+    if state.unbalanced:
+        node, change = _still_moving(net, state)
+        _implausible(net, node, f"its head still moved {change:.3g} m in EPANET's last trial; "
+                     f"pressure {pressure[node]:.1f} m", "EPANET's steady state did not "
+                     f"converge (hydraulically unbalanced after "
+                     f"{net.wn.options.hydraulic.trials} trials); check the demands, links "
+                     f"and statuses around it, or raise [OPTIONS] Trials")
+    if not len(free):
+        return
+    low = pressure[free].idxmin()
+    if pressure[low] < MIN_PLAUSIBLE_PRESSURE:
+        _implausible(net, low, f"gauge pressure {pressure[low]:.4g} m", "EPANET's steady "
+                     "state is not physical (water cannot hold a tension below about "
+                     "-10 m): the demands cannot be delivered; check the demand units, "
+                     "closed links and the supply heads")
+    limit = _head_limit(net, head)
+    high = head[free].idxmax()
+    if head[high] > limit or pressure[high] > MAX_GAUGE_PRESSURE:
+        _implausible(net, high, f"head {head[high]:.4g} m (gauge pressure "
+                     f"{pressure[high]:.4g} m)", f"EPANET's steady state is not physical: "
+                     f"above the {min(limit, MAX_GAUGE_PRESSURE):.4g} m the sources and pumps "
+                     f"can give; check the inflows (negative demands) and pump curves")
+
+
+def _head_limit(net: Network, head: pd.Series) -> float:
+    """The highest head [m] the fixed heads and pumps can give a junction (inf when an
+    inflow or a constant-power pump makes the energy unbounded)."""
+    nodes = net.nodes
+    if (nodes["base_demand"] < 0.0).any() or (net.pumps["pump_type"] == "POWER").any():
+        return math.inf
+    fixed = head[nodes.index[nodes["type"] != "junction"]]
+    top = float(fixed.max()) if len(fixed) else float(nodes["elevation"].max())
+    for _, pump in net.pumps.iterrows():
+        highest = max((h for _, h in pump["curve"]), default=0.0)
+        top += PUMP_SHUTOFF_FACTOR * highest * max(float(pump["speed"]), 1.0) ** 2
+    return top + HEAD_MARGIN
+
+
+def _still_moving(net: Network, state: SteadyState) -> tuple[str, float]:
+    """The node whose head [m] changed most in EPANET's last trial of an unconverged
+    solution (the state after one trial fewer, compared), with that change."""
+    free = net.nodes.index[net.nodes["type"] != "reservoir"]
+    wn = net.wn
+    trials = wn.options.hydraulic.trials
+    earlier = None
+    if trials >= 2 and len(free):
+        wn.options.hydraulic.trials = trials - 1
+        try:
+            earlier = _epanet(wn, net.name)
+        except InputError:
+            earlier = None
+        finally:
+            wn.options.hydraulic.trials = trials
+    if earlier is None:  # no earlier trial: the most extreme pressure
+        pressure = (state.head.reindex(free) - net.nodes.loc[free, "elevation"]).abs()
+        worst = pressure.idxmax() if len(free) else net.nodes.index[0]
+        return str(worst), math.nan
+    change = (state.head.reindex(free) - earlier.head.reindex(free)).abs().fillna(math.inf)
+    worst = change.idxmax()
+    return str(worst), float(change[worst])
+
+
+def _implausible(net: Network, node: str, what: str, why: str):
+    raise InputError(f"{_node_line(net, node)} node {node!r} ({what}): {why}")
+
+
+def _node_line(net: Network, node: str) -> str:
+    """'file:line: [SECTION]' of a node of ``net`` (or the network's name)."""
+    from hydronet.network.inp_check import locate
+
+    if net.source is None:
+        return net.name
+    try:
+        index = locate(net.source.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError):
+        return str(net.source)
+    for section in ("JUNCTIONS", "TANKS", "RESERVOIRS"):
+        if (section, node) in index:
+            return f"{net.source}:{index[(section, node)]}: [{section}]"
+    return str(net.source)
