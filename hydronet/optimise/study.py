@@ -71,6 +71,13 @@ location must be an EPANET PRV: :func:`hydronet.optimise.problem.resolve_locatio
 InputError otherwise (before anything is simulated). ``setpoint_t_per_h`` may be left out
 when no ``*_t_per_h`` objective is asked for. The response times, peaks and overshoot need
 a transient scenario.
+
+Everything is checked at load, before the first simulation: an unknown table or key
+(with a close match: "did you mean `samples`?"), a value of the wrong type or range, a
+surrogate or optimiser name or option its class does not take (the class is built once
+here), a location, scenario reservoir or event node that is not an element of the right
+kind in the network. Integer sizes are bounded (``samples`` <= 100,000, a transient
+scenario <= 10 million steps).
 """
 
 from __future__ import annotations
@@ -82,7 +89,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.errors import InputError
-from hydronet.network.toml_file import read_toml
+from hydronet.network.toml_file import did_you_mean, read_toml
 from hydronet.transient.assemble import CAVITATION_MODELS, FRICTION_MODELS
 from hydronet.units import mpa_to_head
 
@@ -107,6 +114,21 @@ EVENT_KINDS = ("reservoir_step", "demand_step", "close_valve", "open_valve")
 TOP_KEYS = {"name", "seed", "network", "wave_speed_m_per_s", "card", "card_overrides",
             "setpoint_t_per_h", "locations", "variables", "scenarios", "objectives",
             "constraints", "doe", "surrogate", "optimiser", "verification", "execution"}
+SECTION_KEYS = {  # the fixed keys of each table ([surrogate] and [optimiser] also pass
+    # their other keys to the chosen class, which is built at load time to check them)
+    "objectives": {"names"},
+    "constraints": {"pipe_rating_MPa", "vapour_pressure_head_m"},
+    "doe": {"samples"},
+    "verification": {"front_points", "tolerance", "max_rounds", "choose"},
+    "execution": {"retries"},
+}
+EVENT_KEYS = {"reservoir_step": {"kind", "node", "at_s", "to_MPa", "to_head_m", "delta_m"},
+              "demand_step": {"kind", "nodes", "at_s", "factor"},
+              "close_valve": {"kind", "link", "start_s", "duration_s", "final"},
+              "open_valve": {"kind", "link", "start_s", "duration_s", "final"}}
+STEADY_KEYS = {"name", "kind", "reservoir_pressure_MPa", "reservoir_head_m", "head_offset_m"}
+MAX_SAMPLES = 100_000  # DOE designs
+MAX_STEPS = 10_000_000  # time steps of one transient scenario (duration_s / dt_s)
 
 
 @dataclass(frozen=True)
@@ -202,9 +224,11 @@ def load_study(path: str | Path) -> Study:
     path = Path(path)
     data = read_toml(path, "study")
     r = _Reader(path)
-    unknown = sorted(set(data) - TOP_KEYS)
-    if unknown:
-        r.fail(unknown[0], f"unknown key; expected one of {', '.join(sorted(TOP_KEYS))}")
+    r.keys(data, TOP_KEYS)
+    for table, allowed in SECTION_KEYS.items():
+        r.keys(r.table(data, table), allowed, f"{table}.")
+    if "name" in data:
+        r.string(data, "name")
     network = _network_path(r, r.string(data, "network"))
     card_id = r.string(data, "card")
     card = _card(r, card_id)
@@ -218,7 +242,7 @@ def load_study(path: str | Path) -> Study:
     verification = r.table(data, "verification")
     study = Study(
         path=path, name=str(data.get("name", path.stem)),
-        seed=r.integer(data, "seed", 0, 0), network=network,
+        seed=r.integer(data, "seed", 0, 0, high=2**32 - 1), network=network,
         network_sha=hashlib.sha256(network.read_bytes()).hexdigest()[:16],
         wave_speed=r.number(data, "wave_speed_m_per_s", 1200.0, 1.0, 1e4),
         card=card_id, card_overrides=overrides,
@@ -232,19 +256,21 @@ def load_study(path: str | Path) -> Study:
         vapour_pressure_head_m=r.number(r.table(data, "constraints"),
                                         "vapour_pressure_head_m", math.nan, -10.4, 1e3,
                                         "constraints."),
-        samples=r.integer(r.table(data, "doe"), "samples", 50, 2, "doe."),
+        samples=r.integer(r.table(data, "doe"), "samples", 50, 2, "doe.", high=MAX_SAMPLES),
         surrogate=_plugin(r, data, "surrogate", "ltiwoa-bp"),
         optimiser=_plugin(r, data, "optimiser", "imocoa"),
-        front_points=r.integer(verification, "front_points", 8, 1, "verification."),
+        front_points=r.integer(verification, "front_points", 8, 1, "verification.",
+                               high=1000),
         tolerance=r.number(verification, "tolerance", 0.05, 0.0, 10.0, "verification."),
-        max_rounds=r.integer(verification, "max_rounds", 3, 1, "verification."),
-        choose=str(verification.get("choose", "knee")),
-        retries=r.integer(r.table(data, "execution"), "retries", 1, 0, "execution."),
+        max_rounds=r.integer(verification, "max_rounds", 3, 1, "verification.", high=100),
+        choose=verification.get("choose", "knee"),
+        retries=r.integer(r.table(data, "execution"), "retries", 1, 0, "execution.",
+                          high=10),
     )
     for name in ("setpoint_t_per_h", "pipe_rating_mpa", "vapour_pressure_head_m"):
         if math.isnan(getattr(study, name)):
             setattr(study, name, None)
-    if study.choose not in ("A", "B", "C", "knee"):
+    if not isinstance(study.choose, str) or study.choose not in ("A", "B", "C", "knee"):
         r.fail("verification.choose", f"= {study.choose!r}; expected A, B, C or knee")
     if study.choose != "knee" and SCHEME_OBJECTIVE[study.choose] not in study.objectives:
         r.fail("verification.choose", f"= {study.choose!r} needs objective "
@@ -257,6 +283,7 @@ def load_study(path: str | Path) -> Study:
     if dynamic & set(study.objectives) and not transient:
         r.fail("scenarios", "objectives " + ", ".join(sorted(dynamic & set(study.objectives)))
                + " need at least one transient scenario")
+    _check_against_network(r, study, data)
     return study
 
 
@@ -269,10 +296,10 @@ class _Reader:
     def fail(self, key: str, message: str):
         raise InputError(f"{self.path}: key {key!r}: {message}")
 
-    def table(self, data: dict, key: str) -> dict:
+    def table(self, data: dict, key: str, prefix: str = "") -> dict:
         value = data.get(key, {})
         if not isinstance(value, dict):
-            self.fail(key, "must be a table")
+            self.fail(prefix + key, f"must be a table, got {value!r}"[:200])
         return value
 
     def string(self, data: dict, key: str, prefix: str = "") -> str:
@@ -294,11 +321,22 @@ class _Reader:
             self.fail(prefix + key, f"must be a number in [{low}, {high}], got {value!r}")
         return float(value)
 
-    def integer(self, data: dict, key: str, default: int, low: int, prefix: str = "") -> int:
+    def integer(self, data: dict, key: str, default: int, low: int, prefix: str = "",
+                high: int | None = None) -> int:
         value = data.get(key, default)
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             self.fail(prefix + key, f"must be an integer >= {low}, got {value!r}")
+        if high is not None and value > high:
+            self.fail(prefix + key, f"must be an integer <= {high}, got {value!r}")
         return value
+
+    def keys(self, data: dict, allowed, prefix: str = "") -> None:
+        """Reject keys of ``data`` outside ``allowed``, with a close match."""
+        for key in data:
+            if key not in allowed:
+                self.fail(prefix + key, f"unknown key{did_you_mean(key, allowed)}; expected "
+                                        f"{'one of ' if len(allowed) > 1 else ''}"
+                                        f"{', '.join(sorted(allowed))}")
 
 
 def _network_path(r: _Reader, name: str) -> Path:
@@ -324,9 +362,7 @@ def _card(r: _Reader, card_id: str):
 def _locations(r: _Reader, data: dict) -> dict:
     table = r.table(data, "locations")
     given = [k for k in ("links", "valve_types", "tagged") if k in table]
-    extra = sorted(set(table) - {"links", "valve_types", "tagged"})
-    if extra:
-        r.fail(f"locations.{extra[0]}", "unknown key; expected links, valve_types or tagged")
+    r.keys(table, {"links", "valve_types", "tagged"}, "locations.")
     if len(given) != 1:
         r.fail("locations", "give exactly one of links, valve_types, tagged")
     kind = given[0]
@@ -355,15 +391,13 @@ def _variables(r: _Reader, data: dict, card) -> list[Variable]:
         where = f"variables.{name}"
         if not isinstance(spec, dict):
             r.fail(where, "must be a table with key, low, high, unit")
-        extra = sorted(set(spec) - {"key", "low", "high", "unit"})
-        if extra:
-            r.fail(f"{where}.{extra[0]}", "unknown key; expected key, low, high, unit")
+        r.keys(spec, {"key", "low", "high", "unit"}, where + ".")
         key = r.string(spec, "key", where + ".")
         if key not in schema or schema[key][0] is not float:
             r.fail(f"{where}.key", f"{key!r} is not a numeric parameter of card {card.id!r} "
                                    f"(model {card.model!r})")
         unit = spec.get("unit", "-")
-        if unit not in UNITS:
+        if not isinstance(unit, str) or unit not in UNITS:
             r.fail(f"{where}.unit", f"{unit!r}; expected one of {', '.join(UNITS)}")
         low = r.number(spec, "low", None, -1e12, 1e12, where + ".")
         high = r.number(spec, "high", None, -1e12, 1e12, where + ".")
@@ -389,9 +423,7 @@ def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
         where = f"scenarios[{i}]."
         if not isinstance(s, dict):
             r.fail(f"scenarios[{i}]", "must be a table")
-        extra = sorted(set(s) - allowed)
-        if extra:
-            r.fail(where + extra[0], f"unknown key; expected {', '.join(sorted(allowed))}")
+        r.keys(s, allowed, where)
         name = r.string(s, "name", where)
         if name in names:
             r.fail(where + "name", f"{name!r} is used twice")
@@ -399,6 +431,11 @@ def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
         kind = s.get("kind", "transient")
         if kind not in ("steady", "transient"):
             r.fail(where + "kind", f"= {kind!r}; expected 'steady' or 'transient'")
+        if kind == "steady":
+            dynamic_keys = sorted(set(s) & (allowed - STEADY_KEYS))
+            if dynamic_keys:
+                r.fail(where + dynamic_keys[0], "applies to transient scenarios only (this "
+                                                "one is kind = \"steady\")")
         heads = {}
         for key, convert in (("reservoir_pressure_MPa", mpa_to_head),
                              ("reservoir_head_m", float)):
@@ -412,6 +449,9 @@ def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
             scenario.duration_s = r.number(s, "duration_s", None, 1e-6, 1e6, where)
             scenario.dt_s = r.number(s, "dt_s", math.nan, 1e-7, 1e3, where)
             scenario.dt_s = None if math.isnan(scenario.dt_s) else scenario.dt_s
+            if scenario.dt_s and scenario.duration_s / scenario.dt_s > MAX_STEPS:
+                r.fail(where + "dt_s", f"{scenario.duration_s} s at dt {scenario.dt_s} s is "
+                                       f"more than {MAX_STEPS:,} steps")
             scenario.events = _events(r, s.get("events", []), where, scenario.duration_s)
             first = min((e.get("at_s", e.get("start_s")) for e in scenario.events),
                         default=0.0)
@@ -443,6 +483,7 @@ def _events(r: _Reader, events, where: str, duration: float) -> list[dict]:
             r.fail(w + "kind", f"expected one of {', '.join(EVENT_KINDS)}, got "
                                f"{e.get('kind') if isinstance(e, dict) else e!r}")
         kind = e["kind"]
+        r.keys(e, EVENT_KEYS[kind], w)
         if kind == "reservoir_step":
             r.string(e, "node", w)
             r.number(e, "at_s", None, 0.0, duration, w)
@@ -452,7 +493,8 @@ def _events(r: _Reader, events, where: str, duration: float) -> list[dict]:
             r.number(e, targets[0], None, -1e5, 1e5, w)
         elif kind == "demand_step":
             nodes = e.get("nodes", "all")
-            if nodes != "all" and not (isinstance(nodes, list) and nodes):
+            if nodes != "all" and not (isinstance(nodes, list) and nodes and all(
+                    isinstance(n, str) for n in nodes)):
                 r.fail(w + "nodes", "must be 'all' or a list of junction ids")
             r.number(e, "at_s", None, 0.0, duration, w)
             r.number(e, "factor", None, 0.0, 1e3, w)
@@ -479,9 +521,116 @@ def _objectives(r: _Reader, data: dict) -> list[str]:
 
 
 def _plugin(r: _Reader, data: dict, key: str, default: str) -> dict:
+    """The [surrogate] / [optimiser] table, its class built once here (with a throwaway
+    seed) so that an unknown name or option stops the study before any simulation."""
+    from hydronet.optimise import plugins
+
     table = dict(r.table(data, key))
     name = table.get("name", default)
-    if not isinstance(name, str):
-        r.fail(f"{key}.name", f"must be a string, got {name!r}")
+    if not isinstance(name, str) or not name:
+        r.fail(f"{key}.name", f"must be a non-empty string, got {name!r}")
     table["name"] = name
+    known = plugins.SURROGATES if key == "surrogate" else plugins.OPTIMISERS
+    if name not in known and ":" not in name:
+        r.fail(f"{key}.name", f"{name!r} is unknown{did_you_mean(name, known)}; expected one "
+                              f"of {', '.join(known)} or 'module:Class'")
+    if key == "surrogate":
+        r.integer(table, "cv_folds", 5, 2, "surrogate.", high=1000)
+        build = plugins.make_surrogate
+    else:
+        r.integer(table, "population", 40, 2, "optimiser.", high=100_000)
+        r.integer(table, "generations", 60, 1, "optimiser.", high=100_000)
+        build = plugins.make_optimiser
+    cls = plugins._resolve(name, known, key, f"{r.path}: key '{key}.name'")
+    fixed = {"name", "cv_folds"} if key == "surrogate" else {"name", "population",
+                                                             "generations"}
+    _check_options(r, key, cls, {k: v for k, v in table.items() if k not in fixed}, fixed)
+    try:
+        build(table, 0, f"{r.path}: key {key!r}")
+    except InputError:
+        raise
+    except Exception as exc:  # the class refused its options in its own way
+        r.fail(key, f"{name!r} refuses its options ({type(exc).__name__}: {exc})"[:400])
     return table
+
+
+_SIMPLE_TYPES = {"int": (int,), "float": (int, float), "bool": (bool,), "str": (str,)}
+
+
+def _check_options(r: _Reader, key: str, cls, options: dict, fixed_keys: set) -> None:
+    """The options of a [surrogate]/[optimiser] table against the class's constructors:
+    a name none of them declares (pymoo's algorithms swallow unknown keywords silently)
+    and a value of the wrong simple type (int, float, bool, str) are refused."""
+    import inspect
+
+    declared: dict[str, inspect.Parameter] = {}
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if klass is object or init is None:
+            continue
+        try:
+            params = inspect.signature(init).parameters
+        except (TypeError, ValueError):
+            return  # cannot inspect: the class checks its own options
+        for pname, param in params.items():
+            if param.kind not in (param.VAR_KEYWORD, param.VAR_POSITIONAL) and pname != "self":
+                declared.setdefault(pname, param)
+    declared.pop("seed", None)
+    if key == "optimiser":
+        declared.pop("pop_size", None)  # set by `population`
+    names = {*declared, *fixed_keys}
+    for option, value in options.items():
+        if option not in declared:
+            r.fail(f"{key}.{option}", f"unknown option of {cls.__name__}"
+                                      f"{did_you_mean(option, names)}; expected "
+                                      f"{', '.join(sorted(names))}")
+        annotation = str(declared[option].annotation).replace(" | None", "")
+        types = _SIMPLE_TYPES.get(annotation)
+        if types and (not isinstance(value, types) or (
+                isinstance(value, bool) and bool not in types)):
+            r.fail(f"{key}.{option}", f"must be {annotation}, got {value!r}")
+
+
+def _check_against_network(r: _Reader, study: Study, data: dict) -> None:
+    """The ids a study names (locations, scenario reservoirs, event nodes) must be
+    elements of its network, of the right kind: checked at load, before any simulation.
+    Whether an ``outlet_pressure_error_m`` location is an EPANET PRV is
+    :func:`hydronet.optimise.problem.resolve_locations`'s check (before any simulation
+    too); a valve event's link is the transient's (each evaluation then fails and is
+    reported in failures.csv)."""
+    from hydronet.optimise.problem import load_network
+
+    net = load_network(str(study.network), study.wave_speed)
+    kinds = net.nodes["type"]
+    kind, value = next(iter(study.locations.items()))
+    if kind == "links":
+        for link in value:
+            if link not in net.valves.index:
+                r.fail("locations.links", f"{link!r} is not a valve of {net.name}"
+                                          f"{did_you_mean(link, net.valves.index)}")
+    elif kind == "valve_types":
+        if not net.valves["valve_type"].isin(value).any():
+            r.fail("locations.valve_types", f"{net.name} has no valves of type "
+                                            f"{'/'.join(value)}")
+    elif not any(card.id == value for card in net.cards.values()):
+        r.fail("locations.tagged", f"{net.name} has no links tagged {value!r}")
+
+    def node_of(key: str, node, wanted: str) -> None:
+        if not isinstance(node, str) or node not in kinds.index:
+            r.fail(key, f"{node!r} is not a node of {net.name}"
+                        f"{did_you_mean(str(node), kinds.index)}")
+        if kinds[node] != wanted:
+            r.fail(key, f"{node!r} is a {kinds[node]} of {net.name}, expected a {wanted}")
+
+    for i, sc in enumerate(study.scenarios):
+        where = f"scenarios[{i}]."
+        for table in ("reservoir_pressure_MPa", "reservoir_head_m"):
+            for node in data["scenarios"][i].get(table, {}):
+                node_of(f"{where}{table}.{node}", node, "reservoir")
+        for j, e in enumerate(sc.events):
+            w = f"{where}events[{j}]."
+            if e["kind"] == "reservoir_step":
+                node_of(w + "node", e["node"], "reservoir")
+            elif e["kind"] == "demand_step" and e.get("nodes", "all") != "all":
+                for node in e["nodes"]:
+                    node_of(w + "nodes", node, "junction")
