@@ -64,7 +64,7 @@ def steady(net: Network) -> SteadyState:
     (:func:`check_plausible`).
     """
     pilots = {lid: c for lid, c in net.cards.items() if c.model in PILOT_MODELS}
-    state = _with_pilots(net, pilots) if pilots else _epanet(net.wn, net.name)
+    state = _with_pilots(net, pilots) if pilots else _epanet(net.wn, net.name, net.source)
     check_plausible(net, state)
     return state
 
@@ -119,7 +119,7 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
                                 par)
             try:
                 z = _equilibrium(pv, p1, p2, par, states.get(lid))
-            except ValueError as exc:
+            except (ValueError, ZeroDivisionError) as exc:  # no equilibrium found there
                 raise ModelError(f"{net.name}: pilot valve {lid!r} ({card.id}) at inlet "
                                  f"{p1 / 1e6:.3f} MPa, outlet {p2 / 1e6:.3f} MPa: {exc}"
                                  ) from None
@@ -188,10 +188,11 @@ def _next_log_k(bracket: dict, u: float, r: float) -> float:
     return u0 - r0 * (u1 - u0) / (r1 - r0)
 
 
-def _epanet(wn, name: str) -> SteadyState:
+def _epanet(wn, name: str, source: Path | None = None) -> SteadyState:
     """One EPANET snapshot of a wntr model. EPANET's files go to a temporary folder; its
     own scratch files (``enXXXXXX``, which it makes in the current folder) are removed
-    even when it fails. A failure is an InputError naming the node EPANET reports."""
+    even when it fails. A failure is an InputError naming what EPANET's report names
+    (the ill-conditioned node, the input line it refused, found in ``source``)."""
     import wntr
 
     saved = (wn.options.time.duration, wn.options.time.report_timestep)
@@ -206,10 +207,7 @@ def _epanet(wn, name: str) -> SteadyState:
                     results = sim.run_sim(file_prefix=prefix)
             except Exception as exc:
                 _close(sim)  # deletes EPANET's scratch files in the current folder
-                message = str(exc).strip().splitlines()[0] if str(exc).strip() else repr(exc)
-                node = _reported_node(prefix + ".rpt")
-                raise InputError(f"{name}: EPANET could not solve the steady state: {message}"
-                                 + (f" (at node {node!r})" if node else "")) from exc
+                raise InputError(_failure(name, exc, prefix + ".rpt", source)) from exc
             notes = list(getattr(getattr(sim, "enData", None), "errcodelist", []) or [])
     finally:
         wn.options.time.duration, wn.options.time.report_timestep = saved
@@ -237,17 +235,46 @@ def _close(sim) -> None:
         project.ENclose()
 
 
-def _reported_node(report: str) -> str | None:
-    """The node EPANET's report names in its failure ('ill-conditioned at node X')."""
+def _failure(name: str, exc: Exception, report: str, source: Path | None) -> str:
+    """The one-line message of a failed EPANET run, from its report where it says more."""
     import re
 
+    message = str(exc).strip().splitlines()[0] if str(exc).strip() else repr(exc)
+    message = message.replace(" %s", "").replace("(%s)", "").strip()
     try:
         text = Path(report).read_text(encoding="utf-8", errors="replace")
     except OSError:
-        return None
+        text = ""
+    refused = re.search(r"Error (\d+): (.*? section):?\s*\n\s*(\S.*?)\s*\n", text)
+    if refused and refused.group(1) != "200":
+        what, line = refused.group(2), " ".join(refused.group(3).split())
+        where = _input_line(source, what, line)
+        return f"{where or name}: EPANET refused the input: {what}: {line!r}"
     m = re.search(r"(?i)ill-conditioned at node (\S+)", text) or \
         re.search(r"(?i)node (\S+) disconnected", text)
-    return m.group(1) if m else None
+    return f"{name}: EPANET could not solve the steady state: {message}" + \
+        (f" (at node {m.group(1)!r})" if m else "")
+
+
+def _input_line(source: Path | None, what: str, line: str) -> str | None:
+    """'file:line' of the .inp line EPANET names ('... in [SECTION] section:' + line)."""
+    import re
+
+    from hydronet.network.inp_check import sections_of
+
+    section = re.search(r"\[(\w+)\]", what)
+    if source is None or section is None or not line.split():
+        return None
+    try:
+        text = source.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+    wanted = section.group(1).upper()
+    first = line.split()[0].upper()
+    for number, name, tokens in sections_of(text):
+        if name in (wanted, wanted.rstrip("S")) and tokens[0].upper() == first:
+            return f"{source}:{number}"
+    return str(source)
 
 
 MIN_PLAUSIBLE_PRESSURE = -100.0  # m of water (gauge): ten times a full vacuum. Water cannot

@@ -120,7 +120,7 @@ def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
             graph.add_edge(row["start"], row["end"], key=lid, kind=kind)
     isolated = [n for n in graph.nodes if graph.degree(n) == 0]
     if isolated:
-        raise InputError(f"{lines.at('node', isolated[0])}: node {isolated[0]!r} is not "
+        raise InputError(f"{lines.at('node', isolated[0])} node {isolated[0]!r} is not "
                          f"connected to any link"
                          + (f" (and {len(isolated) - 1} more)" if len(isolated) > 1 else ""))
     options = {"pumps": sidecar["pumps"]} if sidecar.get("pumps") else {}
@@ -301,16 +301,42 @@ def _read_with_wntr(path: Path, text: str):
                                 encoding="utf-8")
                 return wntr.network.WaterNetworkModel(str(copy))
     except Exception as exc:  # wntr raises many kinds; report them as one input error
-        cause = exc
-        while cause.__cause__ is not None:  # wntr's "errors in input file" hides the cause
-            cause = cause.__cause__
-        message = str(cause).strip().splitlines()[0] if str(cause).strip() else \
-            type(cause).__name__
-        offset = len(missing) + 1 if missing else 0
-        line = _guess_line(text, message, offset)
-        message = re.sub(r",? at line \d+:?", "", message)
-        where = f"{path}:{line}" if line else f"{path}"
-        raise InputError(f"{where}: cannot read EPANET input: {message}") from exc
+        raise InputError(_wntr_message(path, text, exc, len(missing) + 1 if missing else 0)
+                         ) from exc
+
+
+def _wntr_message(path: Path, text: str, exc: Exception, offset: int) -> str:
+    """'file:line: cannot read EPANET input: ...' for an exception wntr raised reading
+    ``text`` (with ``offset`` lines put in front of it)."""
+    cause = exc
+    while cause.__cause__ is not None:  # wntr's "errors in input file" hides the cause
+        cause = cause.__cause__
+    message = str(cause).strip().splitlines()[0] if str(cause).strip() else \
+        type(cause).__name__
+    line = _wntr_line(cause, offset) or _guess_line(text, message, offset)
+    message = re.sub(r",? at line \d+:?", "", message).replace(" (%s)", "")
+    if isinstance(cause, KeyError):
+        message = f"{message} is not defined (a node, link, curve, pattern or keyword wntr " \
+                  f"looked up)"
+    elif isinstance(cause, IndexError):
+        message = "a line has too few fields"
+    lines = inp_check.lines_of(text)
+    if line and line <= len(lines) and "syntax error" in message:
+        message += f": {lines[line - 1].strip()[:60]!r}"
+    return f"{path}:{line}: cannot read EPANET input: {message}" if line else \
+        f"{path}: cannot read EPANET input: {message}"
+
+
+def _wntr_line(exc: BaseException, offset: int) -> int | None:
+    """The line wntr's reader was on when it raised (its ``lnum``), less ``offset``."""
+    tb = exc.__traceback__
+    found = None
+    while tb is not None:
+        lnum = tb.tb_frame.f_locals.get("lnum")
+        if isinstance(lnum, int) and "wntr" in tb.tb_frame.f_code.co_filename:
+            found = lnum
+        tb = tb.tb_next
+    return found - offset if found is not None and found > offset else None
 
 
 def _missing_options(text: str) -> list[str]:
@@ -367,9 +393,13 @@ def _node_table(wn) -> pd.DataFrame:
                          head=t.elevation + t.init_level, init_level=t.init_level,
                          min_level=t.min_level, max_level=t.max_level,
                          tank_diameter=t.diameter, x=t.coordinates[0], y=t.coordinates[1])
-    table = pd.DataFrame.from_dict(rows, orient="index")
+    table = pd.DataFrame.from_dict(rows, orient="index", columns=NODE_COLUMNS)
     table.index.name = "id"
     return table
+
+
+NODE_COLUMNS = ["type", "elevation", "base_demand", "emitter", "head", "init_level",
+                "min_level", "max_level", "tank_diameter", "x", "y"]
 
 
 def _pipe_table(wn) -> pd.DataFrame:
@@ -449,6 +479,17 @@ def _warn_wave_speeds(pipes: pd.DataFrame, where: str) -> None:
         f"({top / FT_PER_M:.0f} m/s if {top:g} was ft/s)"), stacklevel=4)
 
 
+LIMITS = [  # (element, column, largest magnitude, what, unit) of any real network, in SI
+    ("pipe", "length", 1.0e7, "length", "m"),  # 10,000 km
+    ("pipe", "diameter", 100.0, "diameter", "m"),
+    ("valve", "diameter", 100.0, "diameter", "m"),
+    ("node", "elevation", 1.0e5, "elevation (or head)", "m"),
+    ("node", "base_demand", 1.0e5, "base demand", "m³/s"),
+    ("node", "max_level", 1.0e5, "maximum level", "m"),  # tanks only (NaN elsewhere)
+    ("node", "tank_diameter", 1.0e5, "diameter", "m"),
+]
+
+
 def positive(values: pd.Series) -> pd.Series:
     """Finite and > 0 (NaN fails)."""
     return (values > 0.0) & (values < math.inf)
@@ -495,6 +536,16 @@ def _validate(nodes, pipes, pumps, valves, lines: _Lines) -> None:
             label = "node" if kind in ("demand", "emitter") else kind
             raise InputError(f"{lines.at(kind, eid)} {label} {eid!r} has {what} {value!r}; "
                              f"expected {expected}")
+    for kind, column, limit, what, unit in LIMITS:
+        table = {"pipe": pipes, "valve": valves, "node": nodes}[kind]
+        found = bad(table, column, lambda v, limit=limit: ~(v.abs() > limit)) if len(table) \
+            else None
+        if found:
+            eid, value = found
+            label = "node" if kind == "demand" else kind
+            raise InputError(f"{lines.at(kind, eid)} {label} {eid!r} has {what} {value:g} "
+                             f"{unit}; expected at most {limit:g} {unit} in size (a unit "
+                             f"slip?)")
     tanks = nodes[nodes["type"] == "tank"]
     for column, what in (("init_level", "initial level"), ("min_level", "minimum level"),
                          ("max_level", "maximum level"), ("tank_diameter", "diameter")):

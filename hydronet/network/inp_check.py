@@ -43,7 +43,8 @@ def lines_of(text: str) -> list[str]:
 
 
 def sections_of(text: str):
-    """(line number, SECTION, tokens) of every data line, comments stripped."""
+    """(line number, SECTION, tokens) of every data line, comments stripped, up to an
+    [END] line (where EPANET and wntr stop reading)."""
     section = None
     for number, raw in enumerate(lines_of(text), start=1):
         line = raw.split(";", 1)[0].strip()
@@ -51,6 +52,8 @@ def sections_of(text: str):
             continue
         if line.startswith("["):
             section = line.split(None, 1)[0].strip("[]").upper()
+            if section == "END":
+                return
             continue
         yield number, section, line.split()
 

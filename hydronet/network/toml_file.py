@@ -97,7 +97,8 @@ class Strict:
         return out
 
     def fail(self, table: str, key: str | None, message: str):
-        raise InputError(f"{self.where(table, key)}: {message}")
+        where = self.where(table, key)
+        raise InputError(f"{where} {message}" if where.endswith(":") else f"{where}: {message}")
 
     def keys(self, data: dict, allowed: Iterable[str], table: str = "",
              tables: Iterable[str] = ()) -> None:
