@@ -52,7 +52,7 @@ class Grid:
 
     def share_exceeding(self, length: pd.Series) -> float:
         """Share of the total pipe length [-] whose wave speed is adjusted beyond tolerance."""
-        return float(length[self.exceeding.index].sum() / length.sum())
+        return float(length[self.exceeding.index].sum() / length.sum()) if length.sum() else 0.0
 
     @property
     def exceeding(self) -> pd.Series:
