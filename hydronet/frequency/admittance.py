@@ -109,7 +109,7 @@ class NetworkAdmittance:
     def index(self, node: str) -> int:
         """Row of ``node`` in Y, or FIXED for a fixed-head node; InputError if unknown,
         ModelError if no open element reaches it."""
-        self.net.require_node(node)
+        node = self.net.require_node(node)
         i = self._row[self.model.node_index[node]]
         if i == ISOLATED:
             raise ModelError(f"{self.net.name}: node {node!r} is isolated at the steady state "

@@ -141,14 +141,14 @@ class Transient:
 
     def trip_pump(self, pump: str, at: float) -> Transient:
         """Cut pump ``pump``'s power at time ``at`` [s]: it runs down on its inertia."""
-        self._require_link(pump, "pump", "trip_pump")
+        pump = self._require_link(pump, "pump", "trip_pump")
         self._trips[pump] = check_time(f"trip_pump({pump!r})", at, self.duration)
         self.events.append(dict(event="trip_pump", pump=pump, at=at))
         return self
 
     def pump_speed(self, pump: str, times, speeds) -> Transient:
         """Drive pump ``pump``'s relative speed N/N_R through ``speeds`` at ``times`` [s]."""
-        self._require_link(pump, "pump", "pump_speed")
+        pump = self._require_link(pump, "pump", "pump_speed")
         self._speeds[pump] = check_series(f"pump_speed({pump!r})", times, speeds,
                                           self.duration, lower=0.0)
         self.events.append(dict(event="pump_speed", pump=pump, times=list(map(float, times)),
@@ -157,7 +157,7 @@ class Transient:
 
     def head_schedule(self, node: str, times, heads) -> Transient:
         """Drive reservoir ``node``'s head [m] through ``heads`` at ``times`` [s]."""
-        self._require_node(node, "head_schedule", ("reservoir",))
+        node = self._require_node(node, "head_schedule", ("reservoir",))
         self._heads[node] = check_series(f"head_schedule({node!r})", times, heads,
                                          self.duration)
         self.events.append(dict(event="head_schedule", node=node,
@@ -166,7 +166,7 @@ class Transient:
 
     def demand_schedule(self, node: str, times, demands) -> Transient:
         """Drive junction ``node``'s fixed demand [m³/s] through ``demands`` at ``times``."""
-        self._require_node(node, "demand_schedule", ("junction",))
+        node = self._require_node(node, "demand_schedule", ("junction",))
         self._demands[node] = check_series(f"demand_schedule({node!r})", times, demands,
                                            self.duration)
         self.events.append(dict(event="demand_schedule", node=node,
@@ -178,7 +178,7 @@ class Transient:
         """Open a burst (an orifice to atmosphere, q = coeff·sqrt(p)) at junction ``node``,
         its coefficient [m³/s per √m] growing linearly from 0 over ``duration`` [s]."""
         what = f"burst({node!r})"
-        self._require_node(node, "burst", ("junction",))
+        node = self._require_node(node, "burst", ("junction",))
         start = check_time(what, start, self.duration)
         if not (float(duration) >= 0.0) or start + float(duration) > self.duration:
             raise InputError(f"{what}: duration {duration!r} s must be ≥ 0 and end in the run")
@@ -259,7 +259,7 @@ class Transient:
         from hydronet.network.catalogue import catalogue
 
         what = f"add_{kind}({node!r})"
-        self._require_node(node, what, ("junction",))
+        node = self._require_node(node, what, ("junction",))
         if any(n == node for n, _, _ in self._surge):
             raise InputError(f"{what}: node {node!r} already has a surge device")
         given = {k: v for k, v in params.items() if v is not None}
@@ -281,12 +281,10 @@ class Transient:
         """Record only these nodes and links (None: all; [] none). Envelopes cover all."""
         if nodes is not None:
             nodes = list(nodes)
-            for n in nodes:
-                self.net.require_node(n)
+            nodes = [self.net.require_node(n) for n in nodes]
         if links is not None:
             links = list(links)
-            for lid in links:
-                self.net.link_kind(lid)
+            links = [self.net.link_id(lid) for lid in links]
         self._record_nodes, self._record_links = nodes, links
         return self
 
@@ -366,6 +364,7 @@ class Transient:
     # ---------------------------------------------------------------- helpers
     def _move_valve(self, what, link, start, duration, final, law, exponent) -> Transient:
         label = f"{what}({link!r})"
+        link = self.net.link_id(link)
         kind = self.net.link_kind(link)
         if kind == "pump":
             raise InputError(f"{label}: {link!r} is a pump; use trip_pump or pump_speed")
@@ -401,17 +400,19 @@ class Transient:
                                 final=final, law=law, exponent=exponent))
         return self
 
-    def _require_link(self, link: str, kind: str, what: str) -> None:
+    def _require_link(self, link: str, kind: str, what: str) -> str:
         actual = self.net.link_kind(link)
         if actual != kind:
             raise InputError(f"{what}({link!r}): {link!r} is a {actual}, expected a {kind}")
+        return self.net.link_id(link)
 
-    def _require_node(self, node: str, what: str, kinds: tuple[str, ...]) -> None:
-        self.net.require_node(node)
+    def _require_node(self, node: str, what: str, kinds: tuple[str, ...]) -> str:
+        node = self.net.require_node(node)
         actual = self.net.nodes.at[node, "type"]
         if actual not in kinds:
             raise InputError(f"{what}({node!r}): {node!r} is a {actual}, expected a "
                              f"{' or '.join(kinds)}")
+        return node
 
     def _schedules(self, model: Model) -> Schedules:
         a = model.arrays
