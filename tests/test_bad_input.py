@@ -6,7 +6,7 @@ import pytest
 import hydronet
 from hydronet.cli import main
 
-from .conftest import valve_line, write_inp
+from .conftest import bundled, valve_line, write_inp
 
 
 def test_missing_file(tmp_path):
@@ -379,3 +379,38 @@ def test_broken_card_stops_only_its_users(tmp_path, monkeypatch):
     assert gate.cards["P1"].id == "gate-wedge"
     with pytest.raises(hydronet.InputError, match=r"ball\.toml"):
         hydronet.load(write_inp(tmp_path, "uses", body + "[TAGS]\nLINK P1 ball\n"))
+
+
+def test_input_epanet_refuses_names_its_line(tmp_path):
+    """wntr accepts Accuracy -0.001 and EPANET refuses it (its error 213 went unreported
+    as "one or more errors in input file %s")."""
+    text = bundled("Net1.inp").read_text()
+    assert " Accuracy           \t0.001" in text
+    path = tmp_path / "acc.inp"
+    path.write_text(text.replace(" Accuracy           \t0.001", " Accuracy           \t-0.001"))
+    with pytest.raises(hydronet.InputError, match=r"acc\.inp:\d+: EPANET refused the input: "
+                       r"invalid option value -0\.001 in \[OPTIONS\] section: 'ACCURACY"):
+        hydronet.steady(hydronet.load(path))
+
+
+def test_implausible_sizes_are_unit_slips(tmp_path):
+    path = write_inp(tmp_path, "huge", LINE.format(**{**GOOD_LINE, "diameter": "1e40"}))
+    with pytest.raises(hydronet.InputError, match=r"huge\.inp:8: \[PIPES\] pipe 'P1' has "
+                       r"diameter 1e\+37 m; expected at most 100 m"):
+        hydronet.load(path)
+
+
+def test_integer_ids_work_through_the_transient(tmp_path):
+    """`sim.close_valve(20, ...)` on a network with numeric ids: the id Network resolves
+    is the one the events use (before: "no link with id 20"; with ints accepted by the
+    Network alone, a KeyError inside the run)."""
+    path = write_inp(tmp_path, "numeric", "[JUNCTIONS]\n2 0 0\n[RESERVOIRS]\n1 100\n3 90\n"
+                     "[PIPES]\n10 1 2 1000 500 0.05 0 Open\n[VALVES]\n20 2 3 500 TCV 20 0\n")
+    net = hydronet.load(path)
+    sim = hydronet.Transient(net, dt=0.01, duration=2.0)
+    sim.close_valve(20, 0.5, 0.2).record(nodes=[2], links=[10])
+    res = sim.run()
+    assert list(res.head.columns) == ["2"] and list(res.flow.columns) == ["10"]
+    assert res.head["2"].max() > res.head["2"].iloc[0] + 10.0  # the closure happened
+    with pytest.raises(hydronet.InputError, match="no node with id 4"):
+        sim.burst(4, 0.5, 0.1, 0.01)
