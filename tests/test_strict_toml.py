@@ -181,3 +181,17 @@ def test_load_given_a_toml_says_so(tmp_path):
     path.write_text(STUDY)
     _one_line_error(lambda: hydronet.load(path), "expected an EPANET .inp file",
                     "looks like a TOML file")
+
+
+def test_sidecar_limits_table(pump_line):
+    """[limits] max_pressure_m reaches the run's plausibility check (net.options); its keys
+    and type are checked at load (its sign by the check itself)."""
+    side = pump_line.with_suffix(".toml")
+    side.write_text("[limits]\nmax_pressure_m = 200.0\n")
+    assert hydronet.load(pump_line).options["limits"] == {"max_pressure_m": 200.0}
+    side.write_text("[limits]\nmax_pressure = 200.0\n")
+    _one_line_error(lambda: hydronet.load(pump_line), "[limits]", "`max_pressure`",
+                    "did you mean `max_pressure_m`?")
+    side.write_text('[limits]\nmax_pressure_m = "high"\n')
+    _one_line_error(lambda: hydronet.load(pump_line), "[limits]", "`max_pressure_m`",
+                    "a string")

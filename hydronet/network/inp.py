@@ -123,7 +123,7 @@ def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
         raise InputError(f"{lines.at('node', isolated[0])} node {isolated[0]!r} is not "
                          f"connected to any link"
                          + (f" (and {len(isolated) - 1} more)" if len(isolated) > 1 else ""))
-    options = {"pumps": sidecar["pumps"]} if sidecar.get("pumps") else {}
+    options = {k: sidecar[k] for k in ("pumps", "limits") if sidecar.get(k)}
     tags = _tags(wn, lines)
     cards = _assign_cards(tags, sidecar.get("valves", {}), pipes, pumps, valves, side,
                           where)

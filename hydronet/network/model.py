@@ -38,7 +38,8 @@ class Network:
     source : Path | None
         The .inp file, when read from one.
     options : dict
-        Settings that came from the sidecar TOML (pump data, overrides).
+        Settings that came from the sidecar TOML: ``pumps`` (pump id -> its data), ``limits``
+        (plausibility bounds).
     cards : dict
         Catalogue cards assigned to links (link id -> ``catalogue.Card``), from the .inp's
         ``[TAGS]`` or the sidecar's ``[valves.<id>]`` tables.

@@ -22,6 +22,9 @@
     card = "air-vessel-2m3"
     gas_volume_m3 = 0.8
 
+    [limits]
+    max_pressure_m = 200.0        # a run's plausible pressure bound [m of water, gauge]
+
 Every fault is one :class:`~hydronet.errors.InputError` naming the sidecar, the table and
 the key, with a close match for misspelt names and ids. Card parameters are checked by
 the card (:meth:`hydronet.network.catalogue.Card.with_overrides`) when it is assigned.
@@ -35,7 +38,9 @@ from pathlib import Path
 
 from hydronet.network.toml_file import Strict, did_you_mean, listing, read_toml, type_name
 
-TABLES = ("wave_speed", "pumps", "valves", "devices")
+TABLES = ("wave_speed", "pumps", "valves", "devices", "limits")
+LIMIT_KEYS = ("max_pressure_m",)  # [limits]: the highest plausible pressure [m gauge] of a
+# run (hydronet.transient.plausibility checks its value)
 PUMP_KEYS = ("inertia_kg_m2", "rated_speed_rpm", "efficiency", "suter_theta_deg", "suter_wh",
              "suter_wb")
 SUTER_KEYS = ("suter_theta_deg", "suter_wh", "suter_wb")
@@ -58,6 +63,12 @@ def read_sidecar(path: Path) -> dict:
     speeds = s.table(data, "wave_speed", shape="of pipe id = m/s (and default = m/s)")
     out["wave_speed"] = {pid: s.number(speeds, pid, "wave_speed", *WAVE_SPEED_LIMITS,
                                        unit="m/s") for pid in speeds}
+    limits = s.table(data, "limits", shape="of plausibility bounds")
+    s.keys(limits, LIMIT_KEYS, "limits")
+    for key in limits:
+        s.number(limits, key, "limits", unit="m")
+    if limits:
+        out["limits"] = dict(limits)
     out["pumps"] = {}
     for pid, entry in _entries(s, data, "pumps", "pump id").items():
         table = f"pumps.{pid}"
