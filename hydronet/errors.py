@@ -3,6 +3,7 @@
 ``InputError``      bad files, ids, parameters supplied by the user.
 ``ModelError``      a network that cannot be modelled (isolated node, no fixed head ...).
 ``SimulationError`` a run that failed (instability, non-convergence), with time and element.
+``OutputError``     a result that could not be written (names the path and the cause).
 """
 
 from __future__ import annotations
@@ -27,6 +28,11 @@ class SimulationError(HydronetError):
         super().__init__(message)
         self.time = time
         self.element = element
+
+
+class OutputError(HydronetError):
+    """A result could not be written (read-only or full disk, no permission, a bad path);
+    the message names the path and the cause. Nothing half-written is left behind."""
 
 
 class HydronetWarning(UserWarning):

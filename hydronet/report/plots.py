@@ -8,14 +8,21 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
 
+from hydronet.errors import InputError  # noqa: E402
 from hydronet.transient.results import Results  # noqa: E402
 
 
 def plot_heads(res: Results, path: str | Path, nodes: list[str] | None = None,
                title: str = "") -> Path:
-    """Head [m] against time [s] at ``nodes`` (default: the five most affected)."""
-    nodes = nodes or [n for n in res.most_affected(5) if n in res.head.columns]
+    """Head [m] against time [s] at ``nodes`` (default: the five most affected of the
+    recorded nodes)."""
+    if not nodes:
+        ranked = res.most_affected(len(res.envelope))
+        nodes = [n for n in ranked if n in res.head.columns][:5]
+    if not nodes:
+        raise InputError("plot_heads: the run recorded no node's head (Transient.record)")
     fig, ax = plt.subplots(figsize=(9, 4.5))
     for n in nodes:
         ax.plot(res.head.index, res.head[n], lw=1.0, label=f"node {n}")
@@ -32,7 +39,8 @@ def plot_heads(res: Results, path: str | Path, nodes: list[str] | None = None,
 
 def plot_envelope(res: Results, path: str | Path, initial_pressure=None,
                   title: str = "") -> Path:
-    """Maximum and minimum pressure head [m] of every node, ranked by the maximum."""
+    """Maximum and minimum pressure head [m] of every node, ranked by the maximum, with
+    ``initial_pressure`` [m] (a Series by node id) if given."""
     env = res.envelope.sort_values("pressure_max", ascending=False)
     rank = range(len(env))
     fig, ax = plt.subplots(figsize=(9, 4.5))
@@ -40,8 +48,9 @@ def plot_envelope(res: Results, path: str | Path, initial_pressure=None,
                     alpha=0.25, label="envelope")
     ax.plot(rank, env["pressure_max"], color="tab:red", lw=1.0, label="maximum")
     ax.plot(rank, env["pressure_min"], color="tab:blue", lw=1.0, label="minimum")
-    if initial_pressure is not None:
-        ax.plot(rank, initial_pressure[env.index], color="k", lw=0.8, label="initial")
+    if initial_pressure is not None:  # nodes not given (not recorded) leave gaps
+        initial = pd.Series(initial_pressure).reindex(env.index)
+        ax.plot(rank, initial.to_numpy(float), color="k", lw=0.8, label="initial")
     ax.axhline(0.0, color="grey", lw=0.8, ls="--")
     ax.set_xlabel("nodes, ranked by maximum pressure")
     ax.set_ylabel("pressure head [m]")

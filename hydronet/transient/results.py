@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
-import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,6 +15,8 @@ from hydronet.errors import InputError
 
 PILOT_QUANTITIES = ["opening", "opening_speed", "pilot_travel", "pilot_speed",
                     "control_pressure", "pilot_chamber_pressure", "feed_flow", "pilot_flow"]
+TABLES = ("head", "flow", "flow_end", "outflow", "pump_speed", "pilot", "envelope",
+          "pipe_envelope", "cavity", "surge")  # written by Results.save, in this order
 
 
 @dataclass
@@ -112,41 +113,60 @@ class Results:
                    cavity=cavity, surge=_surge_table(rec, times))
 
     def to_parquet(self, folder: str | Path) -> Path:
-        """Write every table as Parquet and ``settings.json`` (settings + stats) to
-        ``folder``. Written to a temporary folder first, so a failure leaves nothing
-        half-written."""
-        return self._save(folder, "parquet")
+        """Write every recorded table as Parquet and ``settings.json`` to ``folder``
+        (see :meth:`save`)."""
+        return self.save(folder, "parquet")
 
     def to_csv(self, folder: str | Path) -> Path:
         """As :meth:`to_parquet`, in CSV."""
-        return self._save(folder, "csv")
+        return self.save(folder, "csv")
 
-    def _save(self, folder: str | Path, fmt: str) -> Path:
-        folder = Path(folder)
-        if folder.exists() and not folder.is_dir():
-            raise InputError(f"{folder}: exists and is not a folder")
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".hydronet-", dir=folder.parent))
-        try:
-            for name in ("head", "flow", "flow_end", "outflow", "pump_speed", "pilot",
-                         "envelope", "pipe_envelope", "cavity", "surge"):
-                frame: pd.DataFrame = getattr(self, name)
-                frame = frame.copy()
-                if isinstance(frame.columns, pd.MultiIndex):
-                    frame.columns = ["/".join(map(str, c)) for c in frame.columns]
-                frame.columns = frame.columns.astype(str)
-                if fmt == "parquet":
-                    frame.to_parquet(tmp / f"{name}.parquet")
-                else:
-                    frame.to_csv(tmp / f"{name}.csv")
+    def save(self, folder: str | Path, fmt: str = "parquet",
+             also: Callable[[Path], list[str]] | None = None) -> Path:
+        """Write the tables (``fmt``: 'parquet' or 'csv') and ``settings.json`` to
+        ``folder``, whole or not at all.
+
+        Everything is written to a temporary folder beside ``folder``
+        (:func:`hydronet.report.folders.staged_folder`) that takes its name only when
+        complete, replacing an earlier result there; a failure or an interruption leaves
+        the earlier state. Tables without a column (no link recorded, no pump, no pilot
+        valve, no cavity model, no surge device) are not written. ``also(tmp)`` may write
+        more files (figures) into the temporary folder and return their names.
+        ``settings.json`` is written last: ``{"complete": true, "format", "files",
+        "settings", "stats"}``. File-system faults raise
+        :class:`~hydronet.errors.OutputError` naming the path and the cause.
+        """
+        from hydronet.report.folders import staged_folder
+
+        if fmt not in ("parquet", "csv"):
+            raise InputError(f"Results.save: fmt must be 'parquet' or 'csv', got {fmt!r}")
+        with staged_folder(folder) as tmp:
+            files = self._write_tables(tmp, fmt)
+            if also is not None:
+                files += list(also(tmp))
             (tmp / "settings.json").write_text(json.dumps(
-                dict(settings=self.settings, stats=self.stats), indent=2, default=_jsonable))
-            folder.mkdir(exist_ok=True)
-            for f in tmp.iterdir():
-                shutil.move(str(f), folder / f.name)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
-        return folder
+                dict(complete=True, format=fmt, files=files, settings=self.settings,
+                     stats=self.stats), indent=2, default=_jsonable))
+        return Path(folder)
+
+    def _write_tables(self, folder: Path, fmt: str) -> list[str]:
+        """Each table with at least one column as ``folder/<name>.<fmt>``; their names."""
+        written = []
+        for name in TABLES:
+            frame: pd.DataFrame = getattr(self, name)
+            if frame.shape[1] == 0:
+                continue
+            frame = frame.copy()
+            if isinstance(frame.columns, pd.MultiIndex):
+                frame.columns = ["/".join(map(str, c)) for c in frame.columns]
+            frame.columns = frame.columns.astype(str)
+            path = folder / f"{name}.{fmt}"
+            if fmt == "parquet":
+                frame.to_parquet(path)
+            else:
+                frame.to_csv(path)
+            written.append(path.name)
+        return written
 
     def vapour_time(self) -> pd.Series:
         """Time [s] each node spent at vapour pressure (needs a cavitation model)."""
