@@ -1,21 +1,38 @@
 """The ``hydronet`` command: info, surge, demo, spectrum, stability, optimise.
 
-Errors print one line and exit with status 1 (``--traceback`` shows the Python traceback).
+Errors print one line and exit with status 1 (``--traceback`` shows the Python traceback);
+an interruption (Ctrl-C: status 130, SIGTERM: status 143) first removes what was being
+written. Warnings print one line each (``hydronet: warning: ...``). Result folders are
+written whole or not at all (:mod:`hydronet.report.folders`).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.resources
+import signal
 import sys
+import threading
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-from hydronet.errors import HydronetError
+from hydronet import __version__
+from hydronet.errors import AssumptionWarning, HydronetError, HydronetWarning
 
 DEMO_NETWORK = "Net3.inp"
 DEMO_PUMP = "335"
-VAPOUR_GAUGE_HEAD = -10.1  # m: vapour pressure of water at 20 °C as gauge head at sea level
+DEMO_DURATION = 30.0  # s simulated by `hydronet demo`
+DEMO_DT = 0.002  # s
+EXIT_ERROR, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 130, 143
+# wntr's note when an .inp's headloss formula differs from its default: not the user's concern
+IGNORED_WARNINGS = ("Changing the headloss formula",)
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every cleanup runs (not an Exception, so
+    no ``except Exception`` swallows it)."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,21 +42,81 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    with _sigterm_raises(), _one_line_warnings():
+        try:
+            return args.func(args)
+        except HydronetError as exc:
+            if args.traceback:
+                raise
+            _error(str(exc))
+            return EXIT_ERROR
+        except KeyboardInterrupt:
+            print("hydronet: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except Terminated:
+            print("hydronet: terminated", file=sys.stderr)
+            return EXIT_TERMINATED
+        except OSError as exc:  # a file fault outside the writers that name their path
+            if args.traceback:
+                raise
+            where = f"{exc.filename}: " if exc.filename else ""
+            _error(f"{where}{exc.strerror or exc}")
+            return EXIT_ERROR
+        except Exception as exc:  # a bug: still one line, the details on request
+            if args.traceback:
+                raise
+            _error(f"internal error {type(exc).__name__}: {exc} (rerun with --traceback "
+                   f"for the details, and please report it)")
+            return EXIT_ERROR
+
+
+def _error(message: str) -> None:
+    print(f"hydronet: error: {_one_line(message)}", file=sys.stderr)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+@contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While the command runs, SIGTERM raises :class:`Terminated` (a second one, during
+    the cleanup, is ignored). Only in the main thread, where handlers can be set."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, handler)
     try:
-        return args.func(args)
-    except HydronetError as exc:
-        if args.traceback:
-            raise
-        print(f"hydronet: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("hydronet: interrupted", file=sys.stderr)
-        return 130
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line on stderr, without Python's file and line."""
+    label = "" if issubclass(category, HydronetWarning) else f" ({category.__name__})"
+    print(f"hydronet: warning{label}: {_one_line(message)}", file=sys.stderr)
+
+
+@contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", HydronetWarning)
+        for text in IGNORED_WARNINGS:
+            warnings.filterwarnings("ignore", message=text)
+        warnings.showwarning = _show_warning
+        yield
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hydronet", description="Pressure transients in whole "
                                 "EPANET water networks.")
+    p.add_argument("--version", action="version", version=f"hydronet {__version__}")
     p.add_argument("--traceback", action="store_true", help="show tracebacks on errors")
     sub = p.add_subparsers(dest="command")
 
@@ -80,6 +157,19 @@ def _parser() -> argparse.ArgumentParser:
                                      "J1=air-vessel-2m3,gas_volume_m3=0.8 (repeatable)")
     ev.add_argument("--coeff", type=float, default=0.01,
                     help="burst orifice coefficient [m³/s per √m]")
+    rec = surge.add_argument_group("recording (the envelopes always cover every node and "
+                                   "pipe)")
+    rec.add_argument("--record", metavar="NODES", default=None,
+                     help="record the time series of only these nodes (comma-separated "
+                          "ids); with --record alone no link is recorded")
+    rec.add_argument("--record-links", metavar="LINKS", default=None,
+                     help="record the flows of only these links (comma-separated ids); "
+                          "with --record-links alone no node is recorded")
+    rec.add_argument("--record-every", type=int, default=1, metavar="N",
+                     help="record every N-th time step (default 1)")
+    surge.add_argument("--allow-coarse", action="store_true",
+                       help="accept a time step coarser than the network's shortest pipes "
+                            "need (their wave speeds are adjusted more)")
     surge.set_defaults(func=_surge)
 
     demo = sub.add_parser("demo", help=f"pump trip on the bundled {DEMO_NETWORK}")
@@ -126,14 +216,21 @@ def _parser() -> argparse.ArgumentParser:
 
 def _optimise(args) -> int:
     from hydronet.optimise.driver import run_study
+    from hydronet.report.folders import check_output_folder
 
+    check_output_folder(args.out, resume=True)
     res = run_study(args.study, args.out, workers=args.workers, scheduler=args.scheduler,
                     progress=not args.no_progress)
+    out = Path(args.out)
+    if not any(res.evaluations.get("simulation_ok", [])):
+        _error(f"no evaluation of the study succeeded ({len(res.failures)} failed "
+               f"simulations); their errors are listed in {out / 'failures.csv'}")
+        return EXIT_ERROR
     for _, row in res.per_node.iterrows():
         print(f"{row['location']}: {row['status']}")
     if len(res.failures):
-        print(f"{len(res.failures)} failed evaluations, listed in {args.out}/failures.csv")
-    print(f"wrote {args.out}/pareto.csv, per_node.csv, surrogate_metrics.csv and figures "
+        print(f"{len(res.failures)} failed evaluations, listed in {out / 'failures.csv'}")
+    print(f"wrote {out}/pareto.csv, per_node.csv, surrogate_metrics.csv and figures "
           f"({res.computed} evaluations simulated, {res.reused} reused)")
     return 0
 
@@ -143,7 +240,8 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=float, default=None, help="time step [s] (default: auto)")
     p.add_argument("--wave-speed", type=float, default=1200.0, help="m/s (default 1200)")
     p.add_argument("--demand-model", default="fixed", choices=["fixed", "orifice"])
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--out", required=True, help="output folder (replaced, once the new "
+                   "results are complete, if it holds earlier results)")
     p.add_argument("--csv", action="store_true", help="write CSV instead of Parquet")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -164,15 +262,32 @@ def _info(args) -> int:
     return 0
 
 
+def _ids(text: str | None) -> list[str] | None:
+    """Comma-separated ids (None: not given)."""
+    if text is None:
+        return None
+    return [part.strip() for part in text.split(",") if part.strip()]
+
+
 def _surge(args) -> int:
     import hydronet
+    from hydronet.report.folders import check_output_folder
 
+    out = check_output_folder(args.out)
     net = hydronet.load(args.network, wave_speed=args.wave_speed)
     if not (args.close or args.open or args.trip or args.burst):
         raise hydronet.InputError("surge needs an event: --close, --open, --trip or --burst")
+    if args.record_every < 1:
+        raise hydronet.InputError(f"--record-every must be a positive number of steps, got "
+                                  f"{args.record_every}")
+    options = dict(allow_coarse=True) if args.allow_coarse else {}
     sim = hydronet.Transient(net, dt=args.dt, duration=args.tend,
                              demand_model=args.demand_model, friction=args.friction,
-                             cavitation=args.cavitation, temperature=args.temperature)
+                             cavitation=args.cavitation, temperature=args.temperature,
+                             record_every=args.record_every, **options)
+    nodes, links = _ids(args.record), _ids(args.record_links)
+    if nodes is not None or links is not None:
+        sim.record(nodes=nodes or [], links=links or [])
     for spec in args.device:
         node, _, rest = spec.partition("=")
         card, *pairs = rest.split(",")
@@ -192,28 +307,34 @@ def _surge(args) -> int:
         sim.trip_pump(pump, args.at)
     for node in args.burst:
         sim.burst(node, args.burst_start, args.burst_duration, args.coeff)
-    return _run_and_write(net, sim, Path(args.out), not args.no_progress, args.csv)
+    return _run_and_write(net, sim, out, not args.no_progress, args.csv)
 
 
 def _demo(args) -> int:
     import hydronet
+    from hydronet.report.folders import check_output_folder
 
+    out = check_output_folder(args.out)
     path = Path(str(importlib.resources.files("hydronet.networks") / DEMO_NETWORK))
     net = hydronet.load(path)
     print(f"demo: power failure of pump {DEMO_PUMP} at t = 1 s on {DEMO_NETWORK} "
-          f"(EPA's example network 3), 30 s at dt = 2 ms")
-    sim = hydronet.Transient(net, dt=0.002, duration=30.0)
-    sim.trip_pump(DEMO_PUMP, at=1.0)
-    return _run_and_write(net, sim, Path(args.out), not args.no_progress, False)
+          f"(EPA's example network 3), {DEMO_DURATION:g} s at dt = {DEMO_DT * 1000:g} ms")
+    sim = hydronet.Transient(net, dt=DEMO_DT, duration=DEMO_DURATION)
+    sim.trip_pump(DEMO_PUMP, at=min(1.0, DEMO_DURATION / 2))
+    return _run_and_write(net, sim, out, not args.no_progress, False)
 
 
 def _spectrum(args) -> int:
+    import json
+
     import numpy as np
 
     import hydronet
     from hydronet.frequency.admittance import NetworkAdmittance
+    from hydronet.report.folders import check_output_folder, staged_folder
     from hydronet.report.spectrum import plot_bode, spectrum_table
 
+    out = check_output_folder(args.out)
     net = hydronet.load(args.network, wave_speed=args.wave_speed)
     net.require_node(args.at)
     if not args.fmax > 0.0:
@@ -227,14 +348,21 @@ def _spectrum(args) -> int:
     z = hydronet.impedance(y, args.at, np.linspace(args.fmax / args.points, args.fmax,
                                                    args.points))
     found = hydronet.resonances(y, args.at, args.fmax, points=args.points, sweep=z)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    spectrum_table(z).to_csv(out / "spectrum.csv")
-    np.savetxt(out / "resonances.csv", found, header="frequency_hz", comments="", fmt="%.9g")
-    plot_bode(z, out / "bode.png", found, title=f"{net.name}: impedance at node {args.at}")
+    files = ["spectrum.csv", "resonances.csv", "bode.png"]
+    with staged_folder(out) as tmp:
+        spectrum_table(z).to_csv(tmp / "spectrum.csv")
+        np.savetxt(tmp / "resonances.csv", found, header="frequency_hz", comments="",
+                   fmt="%.9g")
+        plot_bode(z, tmp / "bode.png", found, title=f"{net.name}: impedance at node {args.at}")
+        settings = dict(command="spectrum", network=net.name, source=str(args.network),
+                        node=args.at, fmax_hz=args.fmax, points=args.points,
+                        friction=args.friction, demand_model=args.demand_model,
+                        wave_speed_m_per_s=args.wave_speed, resonances=len(found))
+        (tmp / "settings.json").write_text(json.dumps(dict(complete=True, files=files,
+                                                           settings=settings), indent=2))
     shown = ", ".join(f"{f:.4g}" for f in found[:12]) + (" …" if len(found) > 12 else "")
     print(f"{len(found)} resonances at node {args.at} up to {args.fmax:g} Hz: {shown or '-'}")
-    print(f"wrote {out}/ (spectrum.csv, resonances.csv, bode.png)")
+    print(f"wrote {out}/ ({', '.join(files)}, settings.json)")
     return 0
 
 
@@ -260,19 +388,38 @@ def _stability(args) -> int:
 
 
 def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
+    """Run ``sim``; write its results and figures to ``out`` whole (or not at all); print
+    the grid, the chosen time step, the extremes and the estimated inputs."""
     from hydronet.report.plots import plot_envelope, plot_heads
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the grid report is printed below instead
-        res = sim.run(progress=progress)
-    res.to_csv(out) if csv else res.to_parquet(out)
-    initial = res.head.iloc[0] - net.nodes["elevation"][res.head.columns]
-    plot_heads(res, out / "heads.png", title=f"{net.name}: heads at the most affected nodes")
-    plot_envelope(res, out / "envelope.png", initial_pressure=initial,
-                  title=f"{net.name}: pressure envelope")
+    res, caught = None, []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default", HydronetWarning)
+            res = sim.run(progress=progress)
+    finally:  # the run's warnings, one line each; the estimates are listed below instead
+        assumed = [] if res is None else res.stats.get("assumed", [])
+        for w in caught:
+            if not (assumed and issubclass(w.category, AssumptionWarning)):
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+
+    def figures(folder: Path) -> list[str]:
+        names = []
+        if res.head.shape[1]:
+            plot_heads(res, folder / "heads.png",
+                       title=f"{net.name}: heads at the most affected recorded nodes")
+            names.append("heads.png")
+        initial = res.head.iloc[0] - net.nodes["elevation"][res.head.columns]
+        plot_envelope(res, folder / "envelope.png", initial_pressure=initial,
+                      title=f"{net.name}: pressure envelope")
+        return names + ["envelope.png"]
+
+    res.save(out, "csv" if csv else "parquet", also=figures)
     env = res.envelope
     s = res.stats
     print(f"grid: {sim.grid.report()}")
+    if s.get("dt_reason"):
+        print(f"dt = {s['dt'] * 1000:.4g} ms: {s['dt_reason']}")
     print(f"run: {s['n_steps']} steps x {s['n_points']} points in {s['wall_s']:.2f} s "
           f"({s['point_steps_per_s']:.3g} point-steps/s)")
     worst = env["pressure_max"].idxmax()
@@ -281,19 +428,29 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
           f"(t = {env.at[worst, 't_pressure_max']:.3f} s); min pressure "
           f"{env.at[low, 'pressure_min']:.1f} m at node {low} "
           f"(t = {env.at[low, 't_pressure_min']:.3f} s)")
-    vapour = env.index[env["pressure_min"] < VAPOUR_GAUGE_HEAD]
     if getattr(sim, "cavitation", None):
         cavitating = res.cavitating()
         if cavitating:
             print(f"column separation at {len(cavitating)} nodes/pipes, longest at vapour: "
                   f"{', '.join(cavitating[:5])}")
-    elif len(vapour):
-        print(f"warning: {len(vapour)} nodes fall below vapour pressure "
-              f"({VAPOUR_GAUGE_HEAD:.1f} m gauge), e.g. {', '.join(vapour[:5])}; the results "
-              f"there are not physical without a column-separation model "
-              f"(hydronet surge ... --cavitation dvcm)")
-    print(f"wrote {out}/ (results, settings.json, heads.png, envelope.png)")
+    if assumed:
+        print(f"estimated inputs ({len(assumed)}, not given in the network; listed in "
+              f"settings.json):")
+        for item in assumed:
+            print("  " + _assumption(item))
+    saved = sorted(p.name for p in out.iterdir())
+    print(f"wrote {out}/ ({', '.join(saved)})")
     return 0
+
+
+def _assumption(item: dict) -> str:
+    """One estimated input: ``element: quantity = value unit (basis)``."""
+    value = item.get("value")
+    shown = f"{value:.4g}" if isinstance(value, int | float) and not isinstance(value, bool) \
+        else str(value)
+    unit = f" {item['unit']}" if item.get("unit") else ""
+    basis = f" ({item['basis']})" if item.get("basis") else ""
+    return f"{item.get('element', '?')}: {item.get('quantity', '?')} = {shown}{unit}{basis}"
 
 
 if __name__ == "__main__":

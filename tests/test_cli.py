@@ -60,3 +60,98 @@ def test_stability_command(tmp_path, capsys):
             f"{k} = {v}" for k, v in UNSTABLE_DESIGN.items()) + "\n")
     assert main(["stability", str(unstable), "--valve", "V_PILOT"]) == 3
     assert "UNSTABLE" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ options and messages
+def _line_args(tmp_path, out, *extra):
+    return ["surge", str(valve_line(tmp_path)), "--close", "V1", "--start", "0.2",
+            "--duration", "0.2", "--tend", "1", "--dt", "0.01", "--no-progress",
+            "--out", str(out), *extra]
+
+
+def test_version(capsys):
+    """`hydronet --version` prints the package's version and exits with status 0."""
+    import pytest
+
+    import hydronet
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.strip() == f"hydronet {hydronet.__version__}"
+
+
+def test_surge_records_only_what_is_asked(tmp_path, capsys):
+    """--record J1 --record-every 5: the head table has J1 alone, every 5th of the 100
+    steps (21 rows); no flow table, since no link was recorded; no table without a column
+    (no pump, pilot, cavity model or device on this line); the envelopes still cover
+    every node and pipe. --record-links P1 alone: P1's flows and no head table or figure."""
+    out = tmp_path / "nodes"
+    assert main(_line_args(tmp_path, out, "--record", "J1", "--record-every", "5")) == 0
+    head = pd.read_parquet(out / "head.parquet")
+    assert list(head.columns) == ["J1"] and len(head) == 21
+    assert head.index[1] == 0.05
+    names = {p.name for p in out.iterdir()}
+    assert names == {"head.parquet", "outflow.parquet", "envelope.parquet",
+                     "pipe_envelope.parquet", "heads.png", "envelope.png", "settings.json"}
+    assert set(pd.read_parquet(out / "envelope.parquet").index) == {"J1", "R1", "R2"}
+    out = tmp_path / "links"
+    assert main(_line_args(tmp_path, out, "--record-links", "P1")) == 0
+    assert list(pd.read_parquet(out / "flow.parquet").columns) == ["P1"]
+    assert not (out / "head.parquet").exists() and not (out / "heads.png").exists()
+    assert main(_line_args(tmp_path, tmp_path / "bad", "--record", "J1,J7")) == 1
+    assert "J7" in capsys.readouterr().err
+
+
+def test_allow_coarse_reaches_the_transient(tmp_path, monkeypatch):
+    """--allow-coarse is passed as Transient(..., allow_coarse=True), and only then."""
+    import hydronet
+
+    seen = []
+
+    class Recording(hydronet.Transient):
+        def __init__(self, *args, **kwargs):
+            seen.append(kwargs.get("allow_coarse"))
+            kwargs.pop("allow_coarse", None)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(hydronet, "Transient", Recording)
+    assert main(_line_args(tmp_path, tmp_path / "a", "--allow-coarse")) == 0
+    assert main(_line_args(tmp_path, tmp_path / "b")) == 0
+    assert seen == [True, None]
+
+
+def test_dt_reason_estimates_and_warnings_are_shown(tmp_path, capsys, monkeypatch):
+    """The chosen time step with its reason (stats['dt_reason']), the estimated inputs
+    (stats['assumed']) one per line, and each hydronet warning as one line without a
+    file path; an AssumptionWarning already listed is not printed twice."""
+    import warnings
+
+    import hydronet
+
+    run = hydronet.Transient.run
+    assumed = [dict(element="pump 335", quantity="inertia", value=12.5, unit="kg m²",
+                    basis="Thorley's correlation from the rated power")]
+
+    def run_with(self, progress=False):
+        warnings.warn(hydronet.PlausibilityWarning("pressure beyond\nthe rating"),
+                      stacklevel=1)
+        warnings.warn(hydronet.AssumptionWarning("pump 335: inertia estimated"),
+                      stacklevel=1)
+        res = run(self, progress)
+        res.stats.setdefault("dt_reason", "the shortest pipe's travel time")
+        res.stats["assumed"] = res.stats.get("assumed", []) + assumed
+        return res
+
+    monkeypatch.setattr(hydronet.Transient, "run", run_with)
+    assert main(_line_args(tmp_path, tmp_path / "run")) == 0
+    captured = capsys.readouterr()
+    saved = json.loads((tmp_path / "run" / "settings.json").read_text())
+    reason = saved["stats"]["dt_reason"]
+    assert f"dt = 10 ms: {reason}" in captured.out
+    assert ("  pump 335: inertia = 12.5 kg m² (Thorley's correlation from the rated "
+            "power)") in captured.out
+    err = captured.err.splitlines()
+    assert "hydronet: warning: pressure beyond the rating" in err
+    assert not any("inertia estimated" in line for line in err)
+    assert not any(".py:" in line for line in err), captured.err
