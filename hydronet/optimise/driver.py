@@ -34,6 +34,7 @@ from hydronet.optimise import pareto, problem
 from hydronet.optimise.executor import Executor
 from hydronet.optimise.plugins import make_optimiser, make_surrogate
 from hydronet.optimise.study import SCHEME_OBJECTIVE, Study, load_study
+from hydronet.report.folders import check_output_folder, staged_files, writing
 
 CV_FOLDS = 5
 
@@ -67,12 +68,17 @@ class StudyResult:
 def run_study(study: Study | str | Path, out: str | Path, workers: int | None = None,
               scheduler: str | None = None, progress: bool = False,
               stop_after: int | None = None, figures: bool = True) -> StudyResult:
-    """Run (or resume) a study; write its outputs to ``out`` (see the module docstring)."""
+    """Run (or resume) a study; write its outputs to ``out`` (see the module docstring).
+
+    Every evaluation is stored as it finishes (``out/evaluations``); the tables and
+    figures are written at the end, each whole. File-system faults raise
+    :class:`~hydronet.errors.OutputError` naming the path and the cause."""
     from hydronet.optimise.doe import latin_hypercube
 
     study = study if isinstance(study, Study) else load_study(study)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_folder(out, resume=True)
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
     log = _logger(progress)
     net = problem.load_network(str(study.network), study.wave_speed)
     links = problem.resolve_locations(study, net)
@@ -116,9 +122,10 @@ def run_study(study: Study | str | Path, out: str | Path, workers: int | None = 
                 loc.status = "budget spent"
     counts = {"computed": len(counts["computed"]),
               "reused": len(counts["seen"] - counts["computed"])}
-    result = _outputs(study, locations, records, metrics, counts, out)
-    if figures:
-        _figures(study, locations, records, result, out)
+    with staged_files(out) as staging:  # the tables and figures replace theirs whole
+        result = _outputs(study, locations, records, metrics, counts, staging)
+        if figures:
+            _figures(study, locations, records, result, staging)
     log(f"wrote {out}/ (pareto.csv, per_node.csv, surrogate_metrics.csv, figures); "
         f"{counts['computed']} evaluations simulated, {counts['reused']} reused")
     return result

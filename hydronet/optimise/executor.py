@@ -23,10 +23,12 @@ import json
 import os
 import tempfile
 from collections.abc import Callable
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.errors import HydronetError
+from hydronet.report.folders import writing
 
 
 class StudyInterruptedError(HydronetError):
@@ -51,7 +53,8 @@ class Executor:
                  function: Callable[[dict], dict] | None = None,
                  stop_after: int | None = None):
         self.store = Path(store)
-        self.store.mkdir(parents=True, exist_ok=True)
+        with writing(self.store):
+            self.store.mkdir(parents=True, exist_ok=True)
         self.workers = workers or os.cpu_count() or 1
         self.scheduler = scheduler
         self.retries = int(retries)
@@ -111,10 +114,19 @@ class Executor:
             return None  # a torn file (cannot happen with the atomic write): run it again
 
     def _save(self, record: dict) -> None:
-        fd, tmp = tempfile.mkstemp(dir=self.store, prefix=".tmp-", suffix=".json")
-        with os.fdopen(fd, "w") as f:
-            json.dump(record, f)
-        os.replace(tmp, self.path_of(record["key"]))
+        """Store ``record`` whole (temporary file, then rename); a fault removes the
+        temporary file and raises :class:`~hydronet.errors.OutputError`."""
+        path = self.path_of(record["key"])
+        with writing(path):
+            fd, tmp = tempfile.mkstemp(dir=self.store, prefix=".tmp-", suffix=".json")
+            try:
+                with os.fdopen(fd, "w") as f:
+                    json.dump(record, f)
+                os.replace(tmp, path)
+            except BaseException:
+                with suppress(OSError):
+                    os.unlink(tmp)
+                raise
 
     # ------------------------------------------------------------- running
     def run(self, specs: list[dict], desc: str = "evaluations") -> RunSummary:
