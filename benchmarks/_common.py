@@ -19,3 +19,10 @@ def report(name: str, figures: dict) -> None:
         text = f"{value:.4g}" if isinstance(value, float) else str(value)
         print(f"   {key:<{width}}  {text}")
     sys.stdout.flush()
+
+
+def load_average() -> str:
+    """The machine's 1, 5 and 15 minute load averages, for quoting beside timings."""
+    import os
+
+    return ", ".join(f"{v:.2f}" for v in os.getloadavg())
