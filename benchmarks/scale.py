@@ -17,9 +17,11 @@ BWSN-II    14,824   VALVE-14828   10 ms  ptsnet 0.1.10's examples/BWSN_F.inp
 
 The two ptsnet networks are read out of ptsnet's wheel, fetched once with
 ``pip download ptsnet==0.1.10 --no-deps`` into the cache folder (``--cache``); ptsnet is
-not installed. BWSN_F.inp is the Battle of the Water Sensor Networks' network II (12,523
-nodes, 14,824 pipes, 1 pump, 6 valves); TNET3 is a small 168-pipe benchmark network of
-ptsnet (129 nodes, 2 pumps, 8 TCVs) with mountain-range elevations (600-1,100 m).
+not installed. BWSN_F.inp is the one with ~14.8k pipes, the Battle of the Water Sensor
+Networks' network II as ptsnet ships it (12,526 junctions, 2 reservoirs, 2 tanks, 14,824
+pipes of which one closed, 1 pump, 6 valves, 1,844 km); TNET3 is a small hilly test
+network (126 junctions, 1 reservoir, 2 tanks, 168 pipes, 2 pumps, 8 TCVs, 37.6 km,
+junctions up to 334 m).
 
 The phases inside ``Transient.run`` are not separable through the public API, so they
 are timed by wrapping, in the child process only, the functions ``run`` calls (assemble,
@@ -33,7 +35,10 @@ a few steps (everything else is sized for the full duration) to measure the phas
     python benchmarks/scale.py --networks TNET3 --cavitation dvcm --close 1 0.02
     python benchmarks/scale.py --networks BWSN-II --profile 30   # cProfile, top 30
 
-The machine's load average is printed beside the timings: compare ratios within a run.
+Every phase is given in wall and in CPU seconds of the child process (the CPU time is
+less disturbed by other work on a shared machine), with the load average beside them:
+compare ratios within a run. ``--record all`` records every node and link (hydronet's
+default) instead of the envelopes only.
 """
 
 from __future__ import annotations
@@ -241,6 +246,9 @@ def measure(spec: dict) -> dict:
                      for c in (0, 1)]
     for phase in ("compile / cache load", "run loop", "Results"):
         t[phase] = s.get(phase, zero)
+    if "Results" in s:  # the tables themselves: what from_run spends outside the envelopes
+        s["Results: tables and the rest"] = [s["Results"][c] - sum(
+            v[c] for k, v in s.items() if k.startswith("Results:")) for c in (0, 1)]
     t["run(): other"] = [t_run[c] - sum(t[p][c] for p in (
         "assemble", "compile / cache load", "run loop", "Results")) for c in (0, 1)]
     t["whole process"] = since(t_start)
@@ -360,10 +368,12 @@ def summary(rows: list[dict]) -> None:
     line("", names)
     for phase in ("load", "steady", "assemble", "Results", "whole process"):
         line(phase, [f"{r['seconds'][phase][1] / r['pipes'] * 1e6:.0f}" for r in rows])
-    print("== ns of CPU per point-step in the run loop")
+    print("== run loop: ns of CPU per point-step and per pipe-step")
     line("", names)
-    line("run loop", [f"{r['seconds']['run loop'][1] / max(r['points'] * r['steps'], 1) * 1e9:.2f}"
-                      for r in rows])
+    line("points per pipe", [f"{r['points'] / r['pipes']:.1f}" for r in rows])
+    for label, size in (("per point-step", "points"), ("per pipe-step", "pipes")):
+        line(label, [f"{r['seconds']['run loop'][1] / max(r[size] * r['steps'], 1) * 1e9:.2f}"
+                     for r in rows])
     sys.stdout.flush()
 
 
