@@ -1,3 +1,4 @@
+# ruff: noqa: E402
 """hydronet: pressure transients in whole EPANET water networks.
 
 >>> import hydronet
@@ -6,6 +7,12 @@
 >>> sim.trip_pump("335", at=1.0)
 >>> res = sim.run()
 """
+
+from hydronet.compile_cache import bind_kernels
+
+# First of all: numba caches hydronet's kernels per user, keyed on their sources (see
+# hydronet.compile_cache), so the imports below come after this call.
+bind_kernels()
 
 from hydronet.errors import (
     AssumptionWarning,

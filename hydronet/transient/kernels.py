@@ -19,8 +19,8 @@ resulting resistance plus the side flows of its control circuit).
 Surge devices (surge and one-way tanks, air vessels, air and relief valves;
 ``hydronet.elements.surge_devices``) take a flow out of their junction within the node
 solve. Unsteady friction and cavity models run in separate kernels (end of this module).
-NB numba's cache does not see changes in the element modules these kernels call: after
-editing ``hydronet/elements/*.py`` touch this file (or clear its __pycache__).
+Compiled copies are cached per user, keyed on the sources of ``hydronet/elements`` and
+``hydronet/transient`` (``hydronet.compile_cache``): an edit there recompiles on next run.
 Return codes: 0 ok, 1 non-finite or runaway head at a node, 2 Newton failed in a cluster.
 """
 
