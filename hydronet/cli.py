@@ -226,7 +226,7 @@ def _spectrum(args) -> int:
                                   f"or joined to one by an open device): its impedance is 0")
     z = hydronet.impedance(y, args.at, np.linspace(args.fmax / args.points, args.fmax,
                                                    args.points))
-    found = hydronet.resonances(y, args.at, args.fmax, points=args.points, sweep=z)
+    found = hydronet.resonances(y, args.at, args.fmax)  # its own search, whatever --points
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     spectrum_table(z).to_csv(out / "spectrum.csv")

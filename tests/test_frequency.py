@@ -578,3 +578,82 @@ P1  R1  J1  1200  300  0.05  0  Open
     assert main(["spectrum", str(net_path), "--at", "R1", "--fmax", "2",
                  "--out", str(out)]) == 1
     assert "fixed head" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ resonance search (issue 10)
+@pytest.fixture(scope="module")
+def net3_at_1200():
+    """Net3 as ``hydronet spectrum`` loads it (wave speed 1200 m/s) and its Y(ω)."""
+    net = hydronet.load(bundled("Net3.inp"), wave_speed=1200.0)
+    return net, NetworkAdmittance(net)
+
+
+@pytest.fixture(scope="module")
+def net3_wide(net3_at_1200):
+    """The resonances at Net3's node 10 up to 200 Hz (the issue's command; ~40 s)."""
+    return hydronet.resonances(net3_at_1200[1], "10", 200.0)
+
+
+def test_wide_band_keeps_the_lowest_modes_of_a_dead_end(tmp_path):
+    """Reservoir – pipe – dead end, frictionless, over 0-500 Hz (708 modes): every mode
+    (2n-1)a/4L (Wylie & Streeter 1993, §12.3) is found within 1e-8, the lowest, 0.353 Hz,
+    included. The old search (1000 samples fmax/1000 apart, 0.5 Hz here, coarser than the
+    modes' 0.71 Hz spacing allows) found 292 and lost the lowest."""
+    net = _dead_end(tmp_path)
+    a, length = 1200.0, 850.0
+    exact = (2 * np.arange(1, 709) - 1) * a / (4 * length)
+    assert exact[-1] <= 500.0 < exact[-1] + a / (2 * length)
+    found = hydronet.resonances(net, "J1", 500.0, friction="none")
+    assert len(found) == len(exact)
+    assert np.allclose(found, exact, rtol=1e-8)
+    assert found[0] == pytest.approx(a / (4 * length), rel=1e-8)
+
+
+def test_net3_resonances_do_not_depend_on_fmax(net3_at_1200, net3_wide, tmp_path):
+    """Issue 10: ``hydronet spectrum Net3.inp --at 10 --fmax 200`` lost every resonance
+    below 0.6 Hz that --fmax 2 found. Now the resonances below 2 Hz are the same set
+    whatever fmax: the API's at fmax = 2 and at fmax = 200 (108 of them; same count,
+    frequencies within 1e-9 relative, the refinement's tolerance; the search grid is fixed
+    in frequency, so they come out identical), and the CLI's at --fmax 2 (its CSV has 9
+    digits: within 1e-8). fmax = 200 finds ~9 700 in all."""
+    net, y = net3_at_1200
+    wide = net3_wide
+    assert len(wide) > 5000 and np.all(np.diff(wide) > 0) and wide[-1] <= 200.0
+    out = tmp_path / "spec"
+    assert main(["spectrum", str(bundled("Net3.inp")), "--at", "10", "--fmax", "2",
+                 "--out", str(out)]) == 0
+    cli = np.loadtxt(out / "resonances.csv", skiprows=1)  # written to 9 digits
+    narrow = hydronet.resonances(y, "10", 2.0)
+    low = wide[wide <= 2.0]
+    assert len(cli) == len(narrow) == len(low) > 100
+    assert np.allclose(cli, low, rtol=1e-8, atol=0.0)
+    assert np.allclose(narrow, low, rtol=1e-9, atol=0.0)
+    assert np.sum(low < 0.6) >= 25
+
+
+def test_net3_resonances_are_every_peak_of_a_dense_sweep(net3_at_1200, net3_wide):
+    """Against brute force: |Z| at node 10 on a 0.1 mHz grid over 0.02-0.6 Hz (5 800
+    solves, several samples across the narrowest peak, ~0.2 mHz wide at half height) has
+    local maxima that the fmax = 200 Hz search (3 samples per mean mode spacing, ~3 mHz
+    apart) all finds, each within one grid step; and every resonance it finds there is a
+    peak of |Z| itself (|Z| lower 1e-6 relative either side)."""
+    net, y = net3_at_1200
+    f = np.arange(0.02, 0.6, 1e-4)
+    mag = np.abs(hydronet.impedance(y, "10", f).to_numpy())
+    dense = f[np.flatnonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])) + 1]
+    assert len(dense) > 25
+    nearest = np.abs(net3_wide[None, :] - dense[:, None]).min(axis=1)
+    assert np.all(nearest <= 1e-4), dense[nearest > 1e-4]
+    inside = net3_wide[(net3_wide > 0.02) & (net3_wide < 0.6)]
+    assert len(inside) >= len(dense)
+    side = np.abs(hydronet.impedance(y, "10", np.concatenate([inside * (1 - 1e-6),
+                                                               inside * (1 + 1e-6)])))
+    peak = np.abs(hydronet.impedance(y, "10", inside)).to_numpy()
+    assert np.all(peak > side.to_numpy().reshape(2, -1).max(axis=0))
+
+
+def test_a_search_beyond_reach_is_refused(net3_at_1200):
+    """Net3 to 100 kHz would be ~1e7 natural frequencies: an InputError says so."""
+    net, y = net3_at_1200
+    with pytest.raises(hydronet.InputError, match="natural frequency every"):
+        hydronet.resonances(y, "10", 1e5)

@@ -28,12 +28,12 @@ def plot_bode(z: pd.Series, path: str | Path, resonances=(), title: str = "") ->
     f = table.index.to_numpy()
     ax_mag.semilogy(f, table["Z_abs"], lw=1.0, color="tab:blue")
     ax_ph.plot(f, table["phase_deg"], lw=1.0, color="tab:blue")
-    for k, fr in enumerate(resonances):
+    if len(resonances):  # one collection per axis: thousands of marks stay fast to draw
         for ax in (ax_mag, ax_ph):
-            ax.axvline(fr, color="tab:red", lw=0.7, ls="--",
-                       label="resonance" if k == 0 and ax is ax_mag else None)
-    if len(resonances):
-        ax_mag.legend(fontsize=8)
+            ax.vlines(np.asarray(resonances, dtype=float), 0.0, 1.0,
+                      transform=ax.get_xaxis_transform(), colors="tab:red", lw=0.7,
+                      linestyles="--", label="resonance" if ax is ax_mag else None)
+        ax_mag.legend(fontsize=8, loc="upper right")
     ax_mag.set_ylabel("|Z| = |h/q| [s/m²]")
     ax_ph.set_ylabel("phase [°]")
     ax_ph.set_xlabel("frequency [Hz]")
