@@ -26,7 +26,9 @@ compiled copy inside a kernel cached before the edit.
   all ``.py`` files of ``hydronet/elements/`` and ``hydronet/transient/`` and
   ``hydronet/units.py`` (whose constants numba freezes into the machine code). Any edit
   to one of them gives a new key, hence an empty cache folder and a fresh compile on the
-  next run, with no manual step. Hashing these ~20 files costs well under 10 ms per import.
+  next run, with no manual step. Hashing these 19 files costs about 1 ms per import.
+  (A cached numba function outside those folders would be neither bound nor hashed:
+  ``tests/test_compile_cache.py`` fails if one appears.)
 * **Pruning.** The key folders used most recently (by modification time, refreshed on
   every import) are kept, :data:`KEEP_KEYS` of them; older ones are deleted once they have
   not been used for :data:`GRACE_SECONDS` (so a long run still using an older key keeps
