@@ -347,7 +347,7 @@ def _spectrum(args) -> int:
                                   f"or joined to one by an open device): its impedance is 0")
     z = hydronet.impedance(y, args.at, np.linspace(args.fmax / args.points, args.fmax,
                                                    args.points))
-    found = hydronet.resonances(y, args.at, args.fmax, points=args.points, sweep=z)
+    found = hydronet.resonances(y, args.at, args.fmax)  # its own search, whatever --points
     files = ["spectrum.csv", "resonances.csv", "bode.png"]
     with staged_folder(out) as tmp:
         spectrum_table(z).to_csv(tmp / "spectrum.csv")
