@@ -59,6 +59,8 @@ class Model:
     demand_correction: float = 0.0  # largest |balanced - EPANET| demand [m³/s]
     pump_speed: dict[str, tuple[float, float]] = field(default_factory=dict)  # (EPANET, α0)
     pump_inertia: dict[str, float] = field(default_factory=dict)  # kg·m²
+    reference_friction: dict[str, float] = field(default_factory=dict)  # f of pipes without
+    #                                         usable steady flow (an estimate, not measured)
     curves: dict[str, valve_family.ValveCurve] = field(default_factory=dict)  # by device
     pilot_ids: list[str] = field(default_factory=list)  # pilot valves, in state-array order
     node_index: dict[str, int] = field(default_factory=dict)
@@ -117,6 +119,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     p_nd = np.empty(npipe, np.int64)
     H0 = np.empty(p_off[-1])
     Q0 = np.empty(p_off[-1])
+    reference_friction = {}
     for i, pid in enumerate(open_pipes):
         row = net.pipes.loc[pid]
         start = f"{pid}#cv" if pid in cv_pipes else row["start"]
@@ -136,6 +139,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         else:
             f = pipe_law.reference_friction_factor(d, float(row["roughness"]), headloss_model)
             p_R[i] = pipe_law.segment_resistance(f, row["length"] / seg[i], d)
+            reference_friction[pid] = f
         if friction == "none":
             p_R[i] = 0.0
         n = seg[i]
@@ -327,7 +331,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
                   device_links=dev.links, arrays=arrays, pipe_nodes=pipe_nodes,
                   dropped_pipes=dropped, demand_correction=correction,
                   pump_speed=dev.pump_speed, pump_inertia=dev.pump_inertia,
-                  curves=dev.curves, pilot_ids=dev.pilot_devices)
+                  curves=dev.curves, pilot_ids=dev.pilot_devices,
+                  reference_friction=reference_friction)
     model.node_index = nidx
     model.device_index = {d: i for i, d in enumerate(dev.ids)}
     model.pipe_index = {p: i for i, p in enumerate(open_pipes)}
