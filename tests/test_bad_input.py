@@ -88,9 +88,11 @@ def test_dt_longer_than_the_run(tmp_path):
 
 def test_dt_beyond_shortest_pipe_is_reported(tmp_path):
     """A dt longer than the pipe's travel time runs (one segment, wave speed adjusted) and
-    the adjustment is reported, by a warning and in the stats."""
+    the adjustment is reported, by a warning and in the stats. (Such a grid is refused
+    unless allow_coarse=True, which this test passes to check the report; the refusal is
+    tested in test_auto_dt.py.)"""
     net = hydronet.load(valve_line(tmp_path, length=100.0))
-    sim = hydronet.Transient(net, dt=0.5, duration=5.0)
+    sim = hydronet.Transient(net, dt=0.5, duration=5.0, allow_coarse=True)
     with pytest.warns(UserWarning, match="P1"):
         res = sim.run()
     assert res.stats["max_wave_speed_adjustment"] == pytest.approx(1 - 100.0 / 0.5 / 1200.0)

@@ -175,7 +175,9 @@ def test_transient_outlet_figures_of_a_pilot_prv(tmp_path):
     result = problem.simulate(problem.spec(study, "V", DESIGN, sc))
     net = _by_hand(study, DESIGN)
     state = hydronet.steady(net)
-    sim = hydronet.Transient(net, dt=sc.dt_s, duration=sc.duration_s, steady_state=state)
+    # allow_coarse as problem.simulate passes it (the 1 m connectors are one segment)
+    sim = hydronet.Transient(net, dt=sc.dt_s, duration=sc.duration_s, steady_state=state,
+                             allow_coarse=True)
     sim.head_schedule("R_UP", [0.2, 0.2], [INLET, INLET - 15.0])
     outlet = sim.run().head["J_OUT"] - 0.0
     step = step_response(outlet, sc.t_step_s, band=sc.band, tail=sc.tail_s)

@@ -30,7 +30,11 @@ def test_spring_is_set_to_the_epanet_setting_and_held_at_rest(tmp_path):
     state = hydronet.steady(net)
     assert abs(state.head["J_OUT"] - SETTING) < 1.5
     assert hydronet.stability(net, "V", steady_state=state).stable
-    res = hydronet.Transient(net, dt=0.002, duration=5.0, steady_state=state).run()
+    # allow_coarse: the branch's 1 m connector pipes are one segment at 2 ms (wave speed
+    # -58 %); the valve's response does not see it (its outlet after the inlet drop below
+    # differs by 3 mm between 2 ms and 0.2 ms)
+    res = hydronet.Transient(net, dt=0.002, duration=5.0, steady_state=state,
+                             allow_coarse=True).run()
     q = res.flow["V"]
     assert (q - q.iloc[0]).abs().max() < 1e-3 * q.iloc[0]
 
@@ -43,7 +47,9 @@ def test_holds_the_outlet_against_an_inlet_drop(tmp_path):
     outlet then falls 7 m; the card holds about 11 L/s with 25 m to spare, not with 10.)"""
     net = _branch(tmp_path)
     state = hydronet.steady(net)
-    sim = hydronet.Transient(net, dt=0.002, duration=4.0, steady_state=state)
+    # allow_coarse: as above (1 m connectors in one segment; 3 mm against a 0.2 ms run)
+    sim = hydronet.Transient(net, dt=0.002, duration=4.0, steady_state=state,
+                             allow_coarse=True)
     sim.head_schedule("R_UP", [0.5, 1.0], [INLET, INLET - 15.0])
     res = sim.run()
     outlet = res.head["J_OUT"]

@@ -148,12 +148,16 @@ def test_at_rest_without_event_and_stable_over_dt():
     as dt halves (stable flow after the 0.7 -> 1.6 MPa step)."""
     net = _line()
     state = hydronet.steady(net)
-    res = hydronet.Transient(net, dt=0.002, duration=10.0, steady_state=state).run()
+    # allow_coarse: the sweep deliberately runs grids far coarser than the rig's 1-2 m
+    # connector pipes (one segment, wave speed adjusted by up to -90 %)
+    res = hydronet.Transient(net, dt=0.002, duration=10.0, steady_state=state,
+                             allow_coarse=True).run()
     q = res.flow["V_PILOT"]
     assert (q - q.iloc[0]).abs().max() < 1e-3 * q.iloc[0]
     finals = {}
     for dt in (1e-2, 4e-3, 2e-3, 1e-3, 5e-4, 1e-4):
-        sim = hydronet.Transient(net, dt=dt, duration=1.0, steady_state=state)
+        sim = hydronet.Transient(net, dt=dt, duration=1.0, steady_state=state,
+                                 allow_coarse=True)
         sim.head_schedule("R_IN", [0.1, 0.1], [mpa_to_head(0.7), mpa_to_head(1.6)])
         flow = sim.run().flow["V_PILOT"]
         assert np.isfinite(flow.to_numpy()).all()
@@ -165,7 +169,10 @@ def test_at_rest_without_event_and_stable_over_dt():
 def test_pilot_state_recorded_when_its_link_is_not():
     """Narrowing the recording to no links still records the pilot's internal state (a
     bug: the t = 0 row looked the valve up among the recorded links)."""
-    sim = hydronet.Transient(_line(), dt=0.002, duration=0.1).record(nodes=["J5"], links=[])
+    # allow_coarse: the 1-2 m connector pipes are one segment at 2 ms; only the recording
+    # is tested here
+    sim = hydronet.Transient(_line(), dt=0.002, duration=0.1, allow_coarse=True)
+    sim.record(nodes=["J5"], links=[])
     res = sim.run()
     assert res.flow.empty
     assert res.pilot["V_PILOT"]["opening"].iloc[0] > 0.0

@@ -29,7 +29,9 @@ def _growth_in_moc(net, t0=0.15, t1=0.5):
     """Frequency [Hz] and growth rate [1/s] of the valve-flow oscillation that a 1 cm
     inlet-head blip starts (zero crossings and a log-linear fit of the peaks in the
     linear range t0..t1, where the amplitude is below 3 % of the flow)."""
-    sim = hydronet.Transient(net, dt=0.001, duration=t1 + 0.05)
+    # allow_coarse: the rig's 1-2 m connector pipes take one or two segments at this dt
+    # (wave speed -17 %); the pilot valve's oscillation (~30 Hz) does not see it
+    sim = hydronet.Transient(net, dt=0.001, duration=t1 + 0.05, allow_coarse=True)
     sim.head_schedule("R_IN", [0.05, 0.06, 0.07], [71.5, 71.51, 71.5])
     q = sim.run().flow["V_PILOT"]
     assert (q - q.iloc[0]).loc[t0:t1].abs().max() < 0.03 * q.iloc[0]

@@ -181,8 +181,10 @@ def simulate(spec: dict) -> dict:
                         min_pressure_head_m=float(pressure.min()),
                         stable_outlet_pressure_m=float(state.head[row["end"]]) - outlet_z,
                         setting_m=setting)
+        # a study's dt is chosen for the valve's dynamics, on rigs whose connector pipes
+        # are shorter than a·dt: run it (the grid is still reported in the stats)
         sim = hydronet.Transient(net, dt=sc["dt_s"], duration=sc["duration_s"],
-                                 steady_state=state,
+                                 steady_state=state, allow_coarse=True,
                                  friction=sc.get("friction", "quasi-steady"),
                                  cavitation=sc.get("cavitation"))
         _add_events(sim, net, sc, state)

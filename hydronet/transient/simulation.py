@@ -3,27 +3,42 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from hydronet.elements import pipe as pipe_law
+from hydronet.elements import pump as pump_law
 from hydronet.elements import surge_devices as surge_law
 from hydronet.elements import valve as valve_law
+from hydronet.elements import valve_family
 from hydronet.elements.surge_devices import gas_head_of
-from hydronet.errors import InputError, SimulationError
+from hydronet.errors import AssumptionWarning, GridWarning, InputError, SimulationError
 from hydronet.network.model import Network
 from hydronet.steady import SteadyState, steady
+from hydronet.transient import grid as grid_law
 from hydronet.transient import kernels as K
-from hydronet.transient.assemble import Model, assemble, check_models, device_arrays
+from hydronet.transient import plausibility
+from hydronet.transient.assemble import (
+    Model,
+    _pipe_closed,
+    assemble,
+    check_models,
+    device_arrays,
+)
 from hydronet.transient.events import Schedules, check_series, check_time, ramp, with_initial
-from hydronet.transient.grid import DEFAULT_TOLERANCE, Grid, make_grid
+from hydronet.transient.grid import DEFAULT_TOLERANCE, DtChoice, Grid, TimeScale, make_grid
 from hydronet.transient.results import Results
+from hydronet.units import RHO_WATER, G
 
 PROGRESS_BLOCKS = 100  # the compiled loop returns to Python this often when showing progress
 WARN_LENGTH_SHARE = 0.05  # warn when pipes beyond the wave-speed tolerance exceed this share
 #                           of the network's length (a few short stubs are only reported)
+MEMORY_SHARE = 0.5  # refuse a run whose recording needs more of the available memory
+PUMP_HEAD_SHARE = 0.5  # a trip's time scale: its head falls by this share of H_R
 
 
 @dataclass
@@ -44,7 +59,13 @@ class Transient:
     net : Network
         From :func:`hydronet.load`.
     dt : float, optional
-        Time step [s]. Chosen by :func:`hydronet.transient.grid.auto_dt` when omitted.
+        Time step [s]. When omitted it is chosen when the run starts, from the network and
+        the events (:func:`hydronet.transient.grid.choose_dt`); ``sim.dt``, ``sim.grid``
+        and ``sim.dt_reason`` give the choice (recomputed if events are added), and
+        ``Results.stats["dt_reason"]`` says which criterion set it. A given dt that
+        resolves an event in fewer than 5 steps, or adjusts the wave speed of more than
+        10 % of the network's length beyond ±15 %, is refused (InputError) unless
+        ``allow_coarse``.
     duration : float
         Simulated time [s].
     demand_model : {'fixed', 'orifice'}
@@ -74,6 +95,15 @@ class Transient:
         Water temperature [°C], for the vapour pressure (IAPWS-IF97).
     cavity_psi : float
         Weight ψ ∈ [0.5, 1] of the new growth rate in the cavity-volume integration.
+    allow_coarse : bool
+        Run a given ``dt`` even when it is too coarse for the network or the events.
+
+    Every run lists the inputs it estimated in ``Results.stats["assumed"]`` (dicts with
+    element, quantity, value, unit, basis) and warns once (AssumptionWarning); after the
+    run, pressures below the vapour pressure (without a cavity model) give a VapourWarning
+    and pressures beyond a plausible bound a PlausibilityWarning
+    (:mod:`hydronet.transient.plausibility`). ``stats["warnings"]`` holds every message.
+    A run whose recording would need more than half the available memory is refused.
     """
 
     def __init__(self, net: Network, dt: float | None = None, duration: float = 20.0,
@@ -81,7 +111,8 @@ class Transient:
                  pump_check_valves: bool = True, record_every: int = 1,
                  steady_state: SteadyState | None = None, friction: str = "quasi-steady",
                  cavitation: str | None = None, temperature: float = 20.0,
-                 gas_fraction: float = 1.0e-7, cavity_psi: float = 1.0):
+                 gas_fraction: float = 1.0e-7, cavity_psi: float = 1.0,
+                 allow_coarse: bool = False):
         try:
             duration = float(duration)
         except (TypeError, ValueError):
@@ -92,11 +123,22 @@ class Transient:
             raise InputError(f"record_every must be a positive integer, got {record_every!r}")
         self.net = net
         self.duration = duration
-        self.grid: Grid = make_grid(net.pipes["length"], net.pipes["wave_speed"], dt,
-                                    wave_speed_tolerance)
-        if self.grid.dt > duration:
-            raise InputError(f"dt = {self.grid.dt} s is longer than the run ({duration} s)")
-        self.dt = self.grid.dt
+        self.allow_coarse = bool(allow_coarse)
+        self.wave_speed_tolerance = wave_speed_tolerance
+        self._grid: Grid | None = None
+        self._choice: DtChoice | None = None
+        self._grid_key: int | None = None  # len(self.events) the automatic grid was made for
+        self._given_dt = dt is not None
+        if self._given_dt:
+            self._grid = make_grid(net.pipes["length"], net.pipes["wave_speed"],
+                                   grid_law.check_dt(dt), wave_speed_tolerance)
+            if self._grid.dt > duration:
+                raise InputError(f"dt = {self._grid.dt} s is longer than the run "
+                                 f"({duration} s)")
+            problem = grid_law.coarse_grid_problem(self._grid, net.pipes["length"],
+                                                   net.pipes["wave_speed"])
+            if problem and not self.allow_coarse:
+                raise InputError(f"{net.name}: {problem}; {_COARSE_FIX}")
         self.demand_model = demand_model
         check_models(friction, cavitation, temperature, gas_fraction, cavity_psi)
         self.friction = friction
@@ -140,17 +182,25 @@ class Transient:
         return self._move_valve("open_valve", link, start, duration, final, law, exponent)
 
     def trip_pump(self, pump: str, at: float) -> Transient:
-        """Cut pump ``pump``'s power at time ``at`` [s]: it runs down on its inertia."""
+        """Cut pump ``pump``'s power at time ``at`` [s]: it runs down on its inertia.
+        The pump must run in the steady state; one trip per pump."""
         self._require_link(pump, "pump", "trip_pump")
-        self._trips[pump] = check_time(f"trip_pump({pump!r})", at, self.duration)
+        at = check_time(f"trip_pump({pump!r})", at, self.duration)
+        self._require_new(self._trips, pump, "trip_pump", f"at {self._trips.get(pump)} s")
+        self._require_running(pump, "trip_pump", "there is nothing to trip")
+        self._trips[pump] = at
         self.events.append(dict(event="trip_pump", pump=pump, at=at))
         return self
 
     def pump_speed(self, pump: str, times, speeds) -> Transient:
-        """Drive pump ``pump``'s relative speed N/N_R through ``speeds`` at ``times`` [s]."""
+        """Drive pump ``pump``'s relative speed N/N_R through ``speeds`` at ``times`` [s].
+        The pump must run in the steady state; one schedule per pump."""
         self._require_link(pump, "pump", "pump_speed")
-        self._speeds[pump] = check_series(f"pump_speed({pump!r})", times, speeds,
-                                          self.duration, lower=0.0)
+        series = check_series(f"pump_speed({pump!r})", times, speeds, self.duration,
+                              lower=0.0)
+        self._require_new(self._speeds, pump, "pump_speed", "a schedule")
+        self._require_running(pump, "pump_speed", "hydronet re-speeds running pumps only")
+        self._speeds[pump] = series
         self.events.append(dict(event="pump_speed", pump=pump, times=list(map(float, times)),
                                 speeds=list(map(float, speeds))))
         return self
@@ -158,8 +208,9 @@ class Transient:
     def head_schedule(self, node: str, times, heads) -> Transient:
         """Drive reservoir ``node``'s head [m] through ``heads`` at ``times`` [s]."""
         self._require_node(node, "head_schedule", ("reservoir",))
-        self._heads[node] = check_series(f"head_schedule({node!r})", times, heads,
-                                         self.duration)
+        series = check_series(f"head_schedule({node!r})", times, heads, self.duration)
+        self._require_new(self._heads, node, "head_schedule", "a schedule")
+        self._heads[node] = series
         self.events.append(dict(event="head_schedule", node=node,
                                 times=list(map(float, times)), heads=list(map(float, heads))))
         return self
@@ -167,8 +218,9 @@ class Transient:
     def demand_schedule(self, node: str, times, demands) -> Transient:
         """Drive junction ``node``'s fixed demand [m³/s] through ``demands`` at ``times``."""
         self._require_node(node, "demand_schedule", ("junction",))
-        self._demands[node] = check_series(f"demand_schedule({node!r})", times, demands,
-                                           self.duration)
+        series = check_series(f"demand_schedule({node!r})", times, demands, self.duration)
+        self._require_new(self._demands, node, "demand_schedule", "a schedule")
+        self._demands[node] = series
         self.events.append(dict(event="demand_schedule", node=node,
                                 times=list(map(float, times)),
                                 demands=list(map(float, demands))))
@@ -184,6 +236,8 @@ class Transient:
             raise InputError(f"{what}: duration {duration!r} s must be ≥ 0 and end in the run")
         if not (float(coeff) > 0.0 and math.isfinite(float(coeff))):
             raise InputError(f"{what}: coeff must be a positive m³/s per √m, got {coeff!r}")
+        self._require_new(self._bursts, node, "burst",
+                          f"from {self._bursts.get(node, (0.0,))[0]} s")
         self._bursts[node] = (start, float(duration), float(coeff))
         self.events.append(dict(event="burst", node=node, start=start,
                                 duration=float(duration), coeff=float(coeff)))
@@ -290,26 +344,94 @@ class Transient:
         self._record_nodes, self._record_links = nodes, links
         return self
 
+    # ---------------------------------------------------------------- grid
+    @property
+    def grid(self) -> Grid:
+        """The MOC grid of the run: the given dt's, or the automatic choice for the events
+        added so far (made when first asked for, remade when events are added)."""
+        if not self._given_dt and self._grid_key != len(self.events):
+            length, speed = self.net.pipes["length"], self.net.pipes["wave_speed"]
+            self._choice = grid_law.choose_dt(length, speed, self.duration,
+                                              self._time_scales(), self.wave_speed_tolerance)
+            self._grid = make_grid(length, speed, self._choice.dt, self.wave_speed_tolerance)
+            self._grid_key = len(self.events)
+        return self._grid
+
+    @property
+    def dt(self) -> float:
+        """Time step [s] (see :attr:`grid`)."""
+        return self.grid.dt
+
+    @property
+    def dt_reason(self) -> str:
+        """One sentence: the time step and what set it, with the grid's wave-speed figures."""
+        grid = self.grid
+        if self._given_dt:
+            return grid_law.given_reason(grid, self.net.pipes["length"],
+                                         self.net.pipes["wave_speed"])
+        return self._choice.reason
+
+    def memory_estimate(self) -> dict:
+        """Memory [bytes] a run of this setup needs: ``recording`` (rows × columns × 8
+        bytes of the recorded heads, flows, device states, cavities and surge devices, and
+        as much again for the Results tables made from them), ``state`` (the solution
+        points' arrays), ``total``; and ``rows``, ``columns`` of the recording."""
+        net = self.net
+        nodes = len(net.nodes) if self._record_nodes is None else len(self._record_nodes)
+        links = net.links if self._record_links is None else self._record_links
+        pipes = sum(1 for lid in links if lid in net.pipes.index)
+        devices = sum(1 for lid in links if lid in net.pumps.index or lid in net.valves.index)
+        pilots = sum(1 for vid, c in net.cards.items()
+                     if vid in net.valves.index and c.model in valve_family.PILOT_MODELS)
+        columns = (2 * nodes + 2 * pipes + 2 * devices + 8 * pilots + 3 * len(self._surge)
+                   + (nodes if self.cavitation else 0))
+        rows = int(round(self.duration / self.dt)) // self.record_every + 1
+        per_point = 6 + (9 if self.cavitation else 0) + \
+            (26 if self.friction in ("zielke", "vardy-brown") else 0)
+        recording = 2 * rows * columns * 8
+        state = self.grid.n_points * per_point * 8
+        return dict(recording=recording, state=state, total=recording + state, rows=rows,
+                    columns=columns)
+
     # ---------------------------------------------------------------- run
     def run(self, progress: bool = False) -> Results:
         """Run the simulation and return its :class:`Results`."""
         t_setup = time.perf_counter()
-        if self._steady is None:
-            self._steady = steady(self.net)
+        name = self.net.name
+        self._state()
+        grid = self.grid
+        notes: list[str] = []  # every warning of the run, also in stats["warnings"]
+        if self._given_dt:
+            problems = grid_law.coarse_event_problems(self.dt, self._time_scales())
+            if problems and not self.allow_coarse:
+                raise InputError(f"{name}: {'; '.join(problems)}; {_COARSE_FIX}")
+        elif not self._choice.accurate:
+            notes.append(f"{name}: {self._choice.reason}")
+            warnings.warn(notes[-1], GridWarning, stacklevel=2)
+        if grid.share_exceeding(self.net.pipes["length"]) > WARN_LENGTH_SHARE:
+            notes.append(f"{name}: {grid.report()}")
+            warnings.warn(notes[-1], GridWarning, stacklevel=2)
+        self._check_memory()
         inline = frozenset(m.link for m in self._valve_moves
                            if self.net.link_kind(m.link) == "pipe")
-        model = assemble(self.net, self._steady, self.grid, self.demand_model,
-                         self.pump_check_valves, inline, frozenset(self._speeds),
-                         self.friction, self.cavitation, self.temperature, self.gas_fraction,
-                         self.cavity_psi, self.duration)
+        try:
+            model = assemble(self.net, self._steady, grid, self.demand_model,
+                             self.pump_check_valves, inline, frozenset(self._speeds),
+                             self.friction, self.cavitation, self.temperature,
+                             self.gas_fraction, self.cavity_psi, self.duration)
+        except MemoryError:
+            raise InputError(f"{name}: not enough memory for the grid's {grid.n_points:,} "
+                             f"points (dt = {self.dt:.4g} s); use a larger dt") from None
+        assumed = self._assumptions(model)
+        if assumed:
+            notes.append(_assumption_summary(name, assumed))
+            warnings.warn(notes[-1], AssumptionWarning, stacklevel=2)
         arrays = model.arrays
         arrays.update(device_arrays(self.net, model, self._surge, self.dt))
         packed = self._schedules(model).packed()
         n_steps = int(round(self.duration / self.dt))
         rec = self._recording(model, n_steps)
         err = np.zeros(3, np.int64)
-        if self.grid.share_exceeding(self.net.pipes["length"]) > WARN_LENGTH_SHARE:
-            warnings.warn(f"{self.net.name}: {self.grid.report()}", stacklevel=2)
         a = arrays
 
         def advance(first: int, count: int) -> int:
@@ -360,8 +482,14 @@ class Transient:
                      pipes_beyond_tolerance=list(self.grid.exceeding.index),
                      demand_correction_m3s=model.demand_correction,
                      pump_speed_epanet_vs_model=model.pump_speed,
-                     pump_inertia_kg_m2=model.pump_inertia)
-        return Results.from_run(self, model, rec, stats)
+                     pump_inertia_kg_m2=model.pump_inertia,
+                     dt_reason=self.dt_reason,
+                     dt_criterion="given" if self._given_dt else self._choice.criterion,
+                     assumed=assumed, warnings=notes)
+        res = Results.from_run(self, model, rec, stats)
+        notes += plausibility.check_run(self.net, self._steady, res, self.cavitation,
+                                        self.temperature)
+        return res
 
     # ---------------------------------------------------------------- helpers
     def _move_valve(self, what, link, start, duration, final, law, exponent) -> Transient:
@@ -369,6 +497,12 @@ class Transient:
         kind = self.net.link_kind(link)
         if kind == "pump":
             raise InputError(f"{label}: {link!r} is a pump; use trip_pump or pump_speed")
+        if kind == "pipe" and self._pipe_is_closed(link):
+            raise InputError(f"{label}: pipe {link!r} is closed at t = 0 (status "
+                             f"{self.net.pipes.at[link, 'status']!r}, no steady flow); "
+                             f"hydronet holds closed pipes shut, so there is no valve to "
+                             f"move: open the pipe in the network and close a valve on it "
+                             f"instead")
         start = check_time(label, start, self.duration)
         card = self.net.cards.get(link)
         if law == "card":
@@ -400,6 +534,178 @@ class Transient:
         self.events.append(dict(event=what, link=link, start=start, duration=duration,
                                 final=final, law=law, exponent=exponent))
         return self
+
+    def _state(self) -> SteadyState:
+        """The steady state (given, or solved once on first use)."""
+        if self._steady is None:
+            self._steady = steady(self.net)
+        return self._steady
+
+    def _pipe_is_closed(self, pid: str) -> bool:
+        status = self.net.pipes.at[pid, "status"]
+        if status in ("closed", "cv"):
+            return status == "closed"
+        return _pipe_closed(self.net, self._state(), pid)
+
+    def _require_new(self, table: dict, element: str, what: str, first: str) -> None:
+        if element in table:
+            raise InputError(f"{what}({element!r}): a second {what} on {element!r} (the first "
+                             f"is {first}); give each element one {what}")
+
+    def _require_running(self, pump: str, what: str, why: str) -> None:
+        state = self._state()
+        flow = float(state.flow[pump])
+        if state.status[pump] == 0 or not flow > 0.0:
+            raise InputError(f"{what}({pump!r}): pump {pump!r} is off in the steady state "
+                             f"(status {self.net.pumps.at[pump, 'status']!r}, flow "
+                             f"{flow:.3g} m³/s): {why}")
+
+    def _time_scales(self) -> list[TimeScale]:
+        """The times [s] the events need resolved: valve movements, burst openings,
+        schedule intervals and the head drop of tripped pumps."""
+        scales = []
+        for m in self._valve_moves:
+            duration = m.duration if m.duration >= 0.0 else self._card_duration(m)
+            if duration > 0.0:
+                scales.append(TimeScale(f"the movement of {self.net.link_kind(m.link)} "
+                                        f"{m.link!r} over {duration:.4g} s", duration))
+        for node, (_, duration, _) in self._bursts.items():
+            if duration > 0.0:
+                scales.append(TimeScale(f"the opening of the burst at {node!r}", duration))
+        for what, table in (("speed", self._speeds), ("head", self._heads),
+                            ("demand", self._demands)):
+            for element, (t, v) in table.items():
+                steps = np.diff(t)
+                moving = (steps > 0.0) & (np.diff(v) != 0.0)
+                if moving.any():
+                    scales.append(TimeScale(f"the shortest interval of the {what} schedule "
+                                            f"of {element!r}", float(steps[moving].min())))
+        for pump in self._trips:
+            k = self._pump_data(pump)["k"]
+            scales.append(TimeScale(
+                f"the head drop of tripped pump {pump!r} (by {PUMP_HEAD_SHARE:.0%} of its rated "
+                f"head at the initial rate 2k·H_R, run-down rate k = {k:.3g} 1/s)",
+                PUMP_HEAD_SHARE / (2.0 * k)))
+        return scales
+
+    def _card_duration(self, move: _ValveMove) -> float:
+        """Duration [s] of a card movement at the card's stroke speed (``duration`` not
+        given), from the opening the valve has when it starts."""
+        card = self.net.cards[move.link]
+        curve = card.curve()
+        if self.net.link_kind(move.link) == "pipe":
+            tau = 1.0
+        else:
+            row = self.net.valves.loc[move.link]
+            state = self._state()
+            k_full = valve_family.full_open_resistance(
+                curve, card.params.get("diameter_m", row["diameter"]))
+            closed = state.status[move.link] == 0 or row["status"] == "closed"
+            tau = valve_law.initial_opening(
+                k_full, float(state.head[row["start"]] - state.head[row["end"]]),
+                float(state.flow[move.link]), closed)[0]
+        for m in sorted(self._valve_moves, key=lambda m: m.start):
+            if m.link == move.link and m.start < move.start:
+                tau = float(curve.tau_at(m.final)) if m.law == "card" else m.final
+        return card.params["stroke_time_s"] * abs(move.final - curve.position_at(tau))
+
+    def _pump_data(self, pump: str) -> dict:
+        """The rated point, efficiency, speed, inertia and run-down rate k [1/s] of pump
+        ``pump`` as the assembly derives them, and which of them are estimates
+        (``assumed``, ``assumed_curve``: the entries for ``Results.stats["assumed"]``)."""
+        net, state = self.net, self._state()
+        row = net.pumps.loc[pump]
+        given = net.options.get("pumps", {}).get(pump, {})
+        q = float(state.flow[pump])
+        head_gain = float(state.head[row["end"]] - state.head[row["start"]])
+        q_r, h_r = pump_law.rated_point(row["curve"], q, head_gain)
+        global_eff = (net.wn.options.energy.global_efficiency or 75.0) / 100.0
+        eff = row["efficiency"] if row["efficiency"] > 0 else global_eff
+        rpm = float(row["rated_speed_rpm"])
+        inertia = row["inertia"] if row["inertia"] > 0 else \
+            pump_law.estimated_inertia(q_r, h_r, eff, rpm)
+        k = pump_law.speed_decay_rate(q_r, h_r, eff, rpm, inertia)
+        where = f"[pumps.{pump}] in the network's sidecar"
+        run_down, curve = [], []
+        if not row["inertia"] > 0:
+            power = RHO_WATER * G * q_r * h_r / eff / 1000.0
+            run_down.append(dict(
+                element=pump, quantity="inertia", value=float(inertia), unit="kg·m²",
+                basis=f"Thorley's fit of pump + motor WR² to the shaft power (≈{power:.3g} "
+                      f"kW) and speed; give inertia_kg_m2 in {where}"))
+        if "rated_speed_rpm" not in given:
+            run_down.append(dict(
+                element=pump, quantity="rated speed", value=rpm, unit="rpm",
+                basis=f"hydronet's default (a 4-pole motor on 50 Hz); give rated_speed_rpm "
+                      f"in {where}"))
+        if not row["efficiency"] > 0:
+            run_down.append(dict(
+                element=pump, quantity="efficiency", value=float(eff), unit="",
+                basis=f"EPANET's global pump efficiency ([ENERGY], 75 % when not given); "
+                      f"give efficiency in {where}"))
+        if not row["curve"]:
+            curve.append(dict(
+                element=pump, quantity="rated point", value=f"Q = {q_r:.4g} m³/s, "
+                f"H = {h_r:.4g} m", unit="", basis="the steady operating point (the pump "
+                "has no head curve); give it a head curve"))
+        if len(row["curve"]) <= 1:
+            curve.append(dict(
+                element=pump, quantity="head curve", value="shut-off 4/3 H_R, no head at "
+                "2 Q_R", unit="", basis="EPANET's one-point curve shape"))
+        if "suter_theta_deg" not in given:
+            curve.append(dict(
+                element=pump, quantity="four-quadrant characteristic",
+                value=f"homologous quadratic model, shut-off torque "
+                      f"{pump_law.DEFAULT_SHUTOFF_TORQUE:g} of rated", unit="",
+                basis=f"fitted to the EPANET head curve (hydronet.elements.pump); give "
+                      f"suter_theta_deg, suter_wh, suter_wb in {where}"))
+        return dict(q_r=q_r, h_r=h_r, efficiency=eff, rpm=rpm, inertia=inertia, k=k,
+                    assumed=run_down, assumed_curve=curve)
+
+    def _assumptions(self, model: Model) -> list[dict]:
+        """The estimated inputs that enter this run (``Results.stats["assumed"]``): the
+        run-down data and characteristic of tripped pumps, the characteristic of re-speeded
+        ones, the friction factor of pipes without usable steady flow. Estimates that
+        cannot change the run (the inertia of a pump that keeps its speed) are left out."""
+        assumed = []
+        for pump in sorted(set(self._trips) | set(self._speeds)):
+            data = self._pump_data(pump)
+            if pump in self._trips:
+                assumed += data["assumed"]
+            assumed += data["assumed_curve"]
+        if self.friction != "none":
+            for pid, f in model.reference_friction.items():
+                assumed.append(dict(
+                    element=pid, quantity="friction factor", value=float(f), unit="",
+                    basis=f"no usable steady flow: the Darcy factor at "
+                          f"{pipe_law.REFERENCE_VELOCITY:g} m/s from the pipe's roughness "
+                          f"(hydronet.elements.pipe.reference_friction_factor)"))
+        return assumed
+
+    def _check_memory(self) -> None:
+        """InputError when the run needs more than MEMORY_SHARE of the available memory."""
+        available = _available_memory()
+        if available is None:
+            return
+        need = self.memory_estimate()
+        limit = MEMORY_SHARE * available
+        if need["total"] <= limit:
+            return
+        if need["state"] > limit:
+            raise InputError(
+                f"{self.net.name}: the grid alone ({self.grid.n_points:,} points at dt = "
+                f"{self.dt:.4g} s) needs about {need['state'] / 1e9:.3g} GB, more than "
+                f"{MEMORY_SHARE:.0%} of the {available / 1e9:.3g} GB available: use a "
+                f"larger dt")
+        every = math.ceil(need["recording"] / (limit - need["state"]))
+        raise InputError(
+            f"{self.net.name}: this run needs about {need['total'] / 1e9:.3g} GB (recording "
+            f"{need['rows']:,} rows × {need['columns']:,} columns × 8 bytes, with the result "
+            f"tables {need['recording'] / 1e9:.3g} GB; grid {need['state'] / 1e9:.3g} GB), "
+            f"more than {MEMORY_SHARE:.0%} of the {available / 1e9:.3g} GB available: record "
+            f"fewer elements (sim.record(nodes=[...], links=[...]); envelopes still cover "
+            f"all), record every n-th step (Transient(..., record_every={max(every, 2)}) or "
+            f"more), shorten the run or use a larger dt")
 
     def _require_link(self, link: str, kind: str, what: str) -> None:
         actual = self.net.link_kind(link)
@@ -476,13 +782,22 @@ class Transient:
         node_idx = np.array([model.node_index[n] for n in nodes], np.int64)
         pipe_idx = np.array([model.pipe_index[p] for p in pipes], np.int64)
         dev_idx = np.array([model.device_index[d] for d in devs], np.int64)
-        rec = dict(node_ids=nodes, pipe_ids=pipes, dev_ids=devs, closed_ids=closed,
-                   nodes=node_idx, pipes=pipe_idx, devs=dev_idx,
-                   H=np.zeros((rows, len(nodes))), out=np.zeros((rows, len(nodes))),
-                   Qs=np.zeros((rows, len(pipes))), Qe=np.zeros((rows, len(pipes))),
-                   Qd=np.zeros((rows, len(devs))), A=np.zeros((rows, len(devs))), rows=rows,
-                   pilot=np.zeros((rows, len(model.pilot_ids), 8)),
-                   cav=np.zeros((rows if self.cavitation else 1, len(nodes))))
+        try:
+            rec = dict(node_ids=nodes, pipe_ids=pipes, dev_ids=devs, closed_ids=closed,
+                       nodes=node_idx, pipes=pipe_idx, devs=dev_idx,
+                       H=np.zeros((rows, len(nodes))), out=np.zeros((rows, len(nodes))),
+                       Qs=np.zeros((rows, len(pipes))), Qe=np.zeros((rows, len(pipes))),
+                       Qd=np.zeros((rows, len(devs))), A=np.zeros((rows, len(devs))),
+                       rows=rows, pilot=np.zeros((rows, len(model.pilot_ids), 8)),
+                       cav=np.zeros((rows if self.cavitation else 1, len(nodes))),
+                       sd=np.zeros((rows, len(self._surge), 3)))
+        except MemoryError:
+            columns = 2 * (len(nodes) + len(pipes) + len(devs))
+            raise InputError(f"{net.name}: cannot allocate the recording ({rows:,} rows × "
+                             f"{columns:,} columns × 8 bytes = {rows * columns * 8 / 1e9:.3g} "
+                             f"GB): record fewer elements (sim.record(nodes=..., "
+                             f"links=...)), record every n-th step (record_every=n) or "
+                             f"shorten the run") from None
         rec["H"][0] = a["n_H"][node_idx]
         rec["out"][0] = a["n_out"][node_idx]
         off = a["p_off"]
@@ -492,7 +807,6 @@ class Transient:
         rec["A"][0] = a["d_alpha"][dev_idx]
         if self.cavitation:
             rec["cav"][0] = a["nv"][node_idx, K.NV_VOL]
-        rec["sd"] = np.zeros((rows, len(self._surge), 3))
         rec["sd"][0, :, :2] = a["sd_st"][:, :2]
         rec["sd_nodes"] = [n for n, _, _ in self._surge]
         rec["sd_kinds"] = [k for _, k, _ in self._surge]
@@ -520,6 +834,49 @@ class Transient:
                                f"devices {', '.join(map(repr, devs))} (nodes "
                                f"{', '.join(map(repr, nodes))})", time=t,
                                element=devs[0] if devs else None)
+
+
+_COARSE_FIX = ("use a smaller dt, omit dt for the automatic choice, or pass "
+               "allow_coarse=True (CLI --allow-coarse) to run this grid anyway")
+
+
+def _assumption_summary(name: str, assumed: list[dict]) -> str:
+    """One sentence on the estimated inputs of a run."""
+    def value(a):
+        v = a["value"]
+        return f"{v:.4g} {a['unit']}".strip() if isinstance(v, float) else str(v)
+
+    friction = [a for a in assumed if a["quantity"] == "friction factor"]
+    parts = [f"{a['element']!r} {a['quantity']} {value(a)}" for a in assumed
+             if a["quantity"] != "friction factor"]
+    if friction:
+        pipes = "1 pipe" if len(friction) == 1 else f"{len(friction)} pipes"
+        parts.append(f"the friction factor of {pipes} without steady flow "
+                     f"(e.g. {friction[0]['element']!r} f = {friction[0]['value']:.3g})")
+    return (f"{name}: {len(assumed)} inputs of this run are estimates, not data (each with "
+            f"its basis in Results.stats['assumed']): {'; '.join(parts)}")
+
+
+def _available_memory() -> int | None:
+    """Memory [bytes] available to a new allocation (psutil, /proc/meminfo or sysconf;
+    None when none tells)."""
+    try:
+        import psutil
+
+        return int(psutil.virtual_memory().available)
+    except ImportError:
+        pass
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 def _progress_bar(total: int, enabled: bool, name: str):
