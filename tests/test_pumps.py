@@ -59,7 +59,9 @@ def test_pump_follows_homologous_curve_during_speed_ramp(tmp_path):
     gain = (res.head["J1"] - res.head["S"]).to_numpy()
     curve = H_R * (4 / 3 * alpha**2 - (1 / 3) * (q / Q_R) ** 2)
     np.testing.assert_allclose(gain, curve, rtol=1e-4)
-    assert alpha[-1] == pytest.approx(0.8, rel=1e-12)
+    # pump_speed tables are relative to the running speed α0 = alpha[0] (here 1 - 7e-6:
+    # EPANET's operating point lies on the curve to its accuracy); they were absolute
+    assert alpha[-1] == pytest.approx(0.8 * alpha[0], rel=1e-12)
     assert q[-1] < 0.95 * q[0]
 
 

@@ -7,6 +7,11 @@ A node joined only by pipes then closes in one formula:
 * junction with a fixed demand q_d and an orifice q_o = k·sqrt(H - z):
   Cn - S·H = q_d + k·sqrt(H - z), a quadratic in sqrt(H - z);
 * tank of area A (backward Euler): A (H - H_old)/dt = Cn - S·H.
+
+Junctions without pipes cut off by shut devices (a dead end behind a closed valve: a
+pocket that stores nothing) have no equation for their head: the pocket drains at once to
+zero pressure through its orifices, or keeps its head (``cut_off_head``); a fixed demand
+there cannot be met (the cluster solve fails).
 """
 
 from __future__ import annotations
@@ -16,6 +21,9 @@ import math
 from numba import njit
 
 PRESSURE_EPS = 1.0e-4  # m; below this the orifice law is linearised to keep Newton smooth
+CUT_OFF_FLOW = 1.0e-6  # m³/s; a fixed flow this small at a junction cut off from every
+#                        link is noise of the steady balance (EPANET leaves ~1e-8 m³/s in
+#                        links that carry nothing), not a demand
 
 
 @njit(cache=True)
@@ -41,6 +49,18 @@ def junction_head(cn, s, qd, ko, z):
         return z + c / s
     x = 2.0 * c / (ko + math.sqrt(ko * ko + 4.0 * s * c))  # stable root of s x² + ko x - c
     return z + x * x
+
+
+@njit(cache=True)
+def cut_off_head(h_old, ko, z):
+    """Head [m] of a pocket (junctions that store nothing, cut off by shut devices) held
+    at ``h_old`` [m], given one of its junctions (orifice ko, elevation z [m]): with an
+    orifice (ko > 0) the pocket drains at once to that junction's zero pressure (no flow
+    at p ≤ 0, none drawn back from the consumer); without one it keeps ``h_old``. Applied
+    over the pocket's junctions in turn."""
+    if ko > 0.0 and h_old > z:
+        return z
+    return h_old
 
 
 @njit(cache=True)

@@ -8,7 +8,8 @@ discrete transient equations are satisfied exactly at t = 0:
   pipes without steady flow take the reference friction of ``elements.pipe``;
 * junction demand: the steady link flows' imbalance at the node (equal to EPANET's demand
   within its tolerance), so continuity closes to round-off; the largest correction is
-  reported in ``Model.demand_correction``;
+  reported in ``Model.demand_correction``; under orifice demands an imbalance below
+  ``CUT_OFF_FLOW`` (EPANET's flow noise at a junction without demand) stays fixed;
 * valves: the opening τ0 that reproduces the steady head drop (``elements.valve``);
 * pumps: the speed ratio α0 at which the four-quadrant characteristic passes through the
   steady operating point (reported beside EPANET's speed setting).
@@ -32,6 +33,7 @@ from hydronet.elements import pump as pump_law
 from hydronet.elements import unsteady_friction as uf_law
 from hydronet.elements import valve as valve_law
 from hydronet.elements import valve_family
+from hydronet.elements.junction import CUT_OFF_FLOW
 from hydronet.errors import InputError, ModelError
 from hydronet.network.model import Network
 from hydronet.steady import SteadyState
@@ -274,7 +276,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         q_emit = emitter * math.sqrt(pressure) if emitter > 0 and pressure > 0 else 0.0
         n_ko0[i] = emitter
         q_dem = q_total - q_emit
-        if demand_model == "orifice" and q_dem > 0.0 and pressure > 0.0:
+        if demand_model == "orifice" and q_dem > CUT_OFF_FLOW and pressure > 0.0:
             n_ko0[i] += q_dem / math.sqrt(pressure)
         else:
             n_qd[i] = q_dem
@@ -597,3 +599,59 @@ def _clusters(n_nodes: int, dev: _Devices):
     return (np.array(c_noff, np.int64), np.array(c_nodes, np.int64),
             np.array(c_doff, np.int64), np.array(c_devs, np.int64), n_cluster,
             d_lu, d_ld, size)
+
+
+def check_supply(model: Model, openings: dict[int, tuple[np.ndarray, np.ndarray]],
+                 demands: dict[int, tuple[np.ndarray, np.ndarray]], storage: np.ndarray,
+                 name: str) -> None:
+    """Raise InputError if a valve schedule cuts a fixed demand off from every supply.
+
+    ``openings``: the opening table (times [s], τ) of each scheduled device; the other
+    valves keep their steady state (shut if EPANET has them shut), pumps, check and pilot
+    valves count as open. ``demands``: the fixed-demand table [m³/s] of each scheduled
+    node (the others keep ``n_qd``). Supplies: reservoirs, tanks and the ``storage`` nodes
+    (surge devices holding water). At each time of the tables every junction is checked
+    whose fixed demand exceeds ``CUT_OFF_FLOW`` with no open path to a supply: nothing can
+    deliver it (an elastic pipe would give it up at ever lower heads), so the run cannot
+    be made; pressure-dependent demands ('orifice') stop as their pressure falls to zero.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from hydronet.transient.events import table_value
+
+    a = model.arrays
+    shut_always = (a["d_type"] == K.VALVE) & np.isinf(a["d_k"])
+    for d in openings:
+        shut_always[d] = False
+    if not shut_always.any() and not any((v <= 0.0).any() for _, v in openings.values()):
+        return
+    times = np.unique(np.concatenate([[0.0], *(t for t, _ in openings.values()),
+                                      *(t for t, _ in demands.values())]))
+    n = len(model.node_ids)
+    source = (a["n_type"] == K.RESERVOIR) | (a["n_type"] == K.TANK)
+    source[np.asarray(storage, dtype=np.int64)] = True
+    junction = a["n_type"] == K.JUNCTION
+    unsupplied_of = {}
+    for t in times:
+        shut = shut_always.copy()
+        for d, table in openings.items():
+            shut[d] = table_value(*table, t) <= 0.0
+        key = shut.tobytes()
+        if key not in unsupplied_of:
+            rows = np.concatenate([a["p_nu"], a["d_nu"][~shut]])
+            cols = np.concatenate([a["p_nd"], a["d_nd"][~shut]])
+            graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+            _, label = connected_components(graph, directed=False)
+            supplied = np.zeros(label.max() + 1, bool)
+            supplied[label[source]] = True
+            unsupplied_of[key] = np.flatnonzero(junction & ~supplied[label])
+        for i in unsupplied_of[key]:
+            q = table_value(*demands[i], t) if i in demands else float(a["n_qd"][i])
+            if abs(q) > CUT_OFF_FLOW:
+                raise InputError(
+                    f"{name}: at t = {t:g} s the valve closures cut junction "
+                    f"{model.node_ids[i]!r} off from every reservoir and tank, but its fixed "
+                    f"demand of {q * 1e3:.4g} L/s cannot stop: nothing can deliver it. Use "
+                    f"demand_model='orifice' (demands that follow pressure, q = q0·sqrt(p/p0), "
+                    f"and stop as it falls to zero) or keep a path open.")

@@ -2,7 +2,8 @@
 
 Every time-dependent input (valve opening, pump speed, reservoir head, demand, burst
 emitter coefficient) becomes a table of (time [s], value) pairs, evaluated in the compiled
-loop with linear interpolation and held constant outside its range.
+loop with linear interpolation and held constant outside its range. A user's table holds
+the input's steady value until its first time (``with_initial``).
 """
 
 from __future__ import annotations
@@ -71,7 +72,43 @@ def ramp(start: float, duration: float, v_from: float, v_to: float
 
 def with_initial(times: np.ndarray, values: np.ndarray, initial: float
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Prefix a table with its value at t = 0 so that it holds ``initial`` until it starts."""
+    """A table that holds ``initial`` from t = 0 until its first time, then follows
+    ``times``, ``values`` (a jump there if the first value differs: two points at one
+    time, the later value applies from that time on)."""
     if times[0] > 0.0:
-        return np.concatenate([[0.0], times]), np.concatenate([[initial], values])
+        return (np.concatenate([[0.0, times[0]], times]),
+                np.concatenate([[initial, initial], values]))
     return times, values
+
+
+def table_value(times: np.ndarray, values: np.ndarray, t: float, left: bool = False
+                ) -> float:
+    """Value of a table at time ``t`` [s] as the kernels read it (piecewise linear, held
+    outside its range, the later value at a jump); ``left``: the limit from before t."""
+    n = len(times)
+    if t < times[0] or (left and t == times[0]):
+        return float(values[0])
+    if t > times[-1] or (not left and t == times[-1]):
+        return float(values[-1])
+    i = int(np.searchsorted(times, t, side="left" if left else "right"))
+    t0, t1 = times[i - 1], times[min(i, n - 1)]
+    if t1 <= t0:
+        return float(values[i])
+    w = (t - t0) / (t1 - t0)
+    return float(values[i - 1] + w * (values[i] - values[i - 1]))
+
+
+def sum_tables(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The table of the sum of two tables (exact: both are linear between the union of
+    their times; a jump of either stays a jump)."""
+    times, values = [], []
+    for t in np.unique(np.concatenate([a[0], b[0]])):
+        before = table_value(*a, t, left=True) + table_value(*b, t, left=True)
+        after = table_value(*a, t) + table_value(*b, t)
+        if before != after:
+            times.append(t)
+            values.append(before)
+        times.append(t)
+        values.append(after)
+    return np.array(times), np.array(values)

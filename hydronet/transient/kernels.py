@@ -9,7 +9,8 @@ One call of :func:`advance` runs a block of time steps entirely in compiled code
 3. nodes joined only by pipes close in one formula (junction with fixed and orifice
    demand, tank, reservoir); nodes joined by zero-length devices (valves, pumps, check
    valves) are solved together per cluster by Newton's method, with check valves
-   switching state on flow reversal;
+   switching state on flow reversal; junctions that store nothing and that shut devices
+   cut off (pockets) drain to zero pressure through their orifices or keep their head;
 4. pipe ends take the node heads; node envelopes and recordings are updated.
 
 Node kinds: 0 junction, 1 reservoir, 2 tank, 3 inactive (no open link).
@@ -26,16 +27,19 @@ Return codes: 0 ok, 1 non-finite or runaway head at a node, 2 Newton failed in a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 from hydronet.elements import pilot_valve as pilot
 from hydronet.elements.cavity import dgcm_junction, dgcm_section, dvcm_section
-from hydronet.elements.junction import junction_head, orifice, tank_head
+from hydronet.elements.junction import CUT_OFF_FLOW, cut_off_head, junction_head, orifice, tank_head
 from hydronet.elements.pump import pump_head, pump_torque
 from hydronet.elements.surge_devices import device_commit, device_flow, gas_head_of
 from hydronet.elements.unsteady_friction import brunone_loss
 from hydronet.elements.valve import head_loss, resistance
+from hydronet.units import G
 
 JUNCTION, RESERVOIR, TANK, INACTIVE = 0, 1, 2, 3
 VALVE, PUMP, CHECK, PILOT = 0, 1, 2, 3
@@ -48,6 +52,8 @@ NO_CAVITY, DVCM, DGCM = 0, 1, 2
 CV_HV, CV_C3, CV_QU, CV_VOL, CV_RATE, CV_MAX, CV_VT, CV_QUO = 0, 1, 2, 3, 4, 5, 6, 7
 NV_HV, NV_C3, NV_VOL, NV_RATE, NV_MAX, NV_FIX, NV_VT = 0, 1, 2, 3, 4, 5, 6
 GAS_HEAD_FLOOR = 1.0e-9  # m; a Newton iterate this close to the vapour head is held there
+POCKET_FLOW = 1.0e-12  # m³/s; side flow of a pilot valve into a pocket taken as none
+POCKET_ITERATIONS = 30
 
 
 @njit(cache=True)
@@ -140,11 +146,121 @@ def pipe_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin):
 
 
 @njit(cache=True)
+def _shut(d, d_type, d_k, d_cv, d_cvs):
+    """True if device ``d`` passes no flow now: a shut check valve (a pump's included) or
+    an infinite resistance (a shut valve, a shut pilot valve's main port)."""
+    return (d_cv[d] == 1 and d_cvs[d] == 0) or (d_type[d] != PUMP and d_k[d] == np.inf)
+
+
+@njit(cache=True)
+def _pipeless(g, cmode, n_type, n_S, n_sd, nv):
+    """True if junction ``g`` stores nothing: no pipe, no surge device, no cavity."""
+    if n_type[g] != JUNCTION or n_S[g] != 0.0 or n_sd[g] >= 0:
+        return False
+    if cmode == DVCM and nv[g, NV_FIX] > 0.0:
+        return False
+    return not (cmode == DGCM and nv[g, NV_C3] > 0.0)
+
+
+@njit(cache=True)
+def _pocket(g, n_type, n_S, n_sd, d_type, d_nu, d_nd, d_k, d_cv, d_cvs):
+    """True if junction ``g`` is a pocket on its own: it stores nothing and every device
+    at it is shut (a pilot valve by the resistance its step has just given it)."""
+    if n_type[g] != JUNCTION or n_S[g] != 0.0 or n_sd[g] >= 0:
+        return False
+    for d in range(d_type.shape[0]):
+        if (d_nu[d] == g or d_nd[d] == g) and not _shut(d, d_type, d_k, d_cv, d_cvs):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _find_pockets(n0, nn, d0, nd, cmode, n_type, n_S, n_sd, nv, c_nodes, c_devs, d_type,
+                  d_lu, d_ld, d_k, d_cv, d_cvs, group):
+    """Label the pockets of a cluster: groups of junctions that store nothing, joined by
+    open devices, every device to the rest of the network shut. ``group[i]`` receives
+    the local index of its pocket's first node, -1 outside pockets. Returns True if the
+    cluster has any."""
+    any_pipeless = False
+    for i in range(nn):
+        group[i] = -1
+        if _pipeless(c_nodes[n0 + i], cmode, n_type, n_S, n_sd, nv):
+            group[i] = i
+            any_pipeless = True
+    if not any_pipeless:
+        return False
+    changed = True
+    while changed:  # smallest label over open devices; storing nodes spoil their group
+        changed = False
+        for j in range(nd):
+            d = c_devs[d0 + j]
+            if _shut(d, d_type, d_k, d_cv, d_cvs):
+                continue
+            u = d_lu[d]
+            v = d_ld[d]
+            if group[u] == group[v]:
+                continue
+            if group[u] < 0 or group[v] < 0:
+                spoilt = group[u] if group[u] >= 0 else group[v]
+                for i in range(nn):
+                    if group[i] == spoilt:
+                        group[i] = -1
+            else:
+                low = min(group[u], group[v])
+                high = max(group[u], group[v])
+                for i in range(nn):
+                    if group[i] == high:
+                        group[i] = low
+            changed = True
+    return np.any(group[:nn] >= 0)
+
+
+@njit(cache=True)
+def _pilot_at_pockets(z, p1, p2, par, dt, at_in, at_out, z_save):
+    """Advance a shut pilot valve whose inlet (``at_in``) and/or outlet (``at_out``) is a
+    pocket of no volume: the pocket's pressure [Pa] is the one at which the side flow
+    through that port vanishes over the step (the pocket joins the control chamber),
+    found by secant steps from the last pressure. Returns (k, q_feed, q_pilot, p1, p2)."""
+    for c in range(z.shape[0]):
+        z_save[c] = z[c]
+    scale = math.sqrt(2.0 / par[pilot.RHO]) / math.sqrt(pilot.PRESSURE_SMOOTHING)
+    slope = 0.0  # largest d(residual)/dp [m³/s per Pa], at a vanishing pressure drop
+    if at_in:
+        slope += par[pilot.CD_R] * math.pi * par[pilot.D_R] ** 2 / 4.0 * scale
+    if at_out:
+        slope += par[pilot.CD2] * pilot.pilot_area(z[pilot.Y], par) * scale
+    p = p1 if at_in else p2
+    p_old = p
+    r_old = 0.0
+    k = np.inf
+    q_feed = 0.0
+    q_pilot = 0.0
+    for it in range(POCKET_ITERATIONS):
+        for c in range(z.shape[0]):
+            z[c] = z_save[c]
+        if at_in:
+            p1 = p
+        if at_out:
+            p2 = p
+        k, q_feed, q_pilot, _ = pilot.advance(z, p1, p2, par, dt)
+        r = (q_feed if at_in else 0.0) - (q_pilot if at_out else 0.0)  # into the valve
+        if abs(r) <= POCKET_FLOW or slope == 0.0:
+            break
+        secant = it > 0 and r != r_old
+        step = -r * (p - p_old) / (r - r_old) if secant else -r / slope
+        p_old = p
+        r_old = r
+        p = p + step
+    return k, q_feed, q_pilot, p1, p2
+
+
+@njit(cache=True)
 def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_area, n_out,
                   d_type, d_lu, d_ld, d_k, d_cv, d_cvs, d_Q, d_QR, d_HR, d_alpha, d_beta,
                   d_tripped, d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime, d_cstart,
                   d_kfull, d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f,
-                  cmode, psi, nv, n_sd, sd_kind, sd_par, sd_st, sd_lo, sd_hi):
+                  cmode, psi, nv, n_sd, sd_kind, sd_par, sd_st, sd_lo, sd_hi, h_cut,
+                  group, n_pocket):
     """Newton solve of one cluster of nodes joined by devices; writes heads, flows, speeds.
 
     Unknowns: the head of every cluster node, then every device's flow, then every
@@ -154,6 +270,14 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
     its continuity. A junction with a surge device (n_sd[g] ≥ 0) loses the device's flow;
     its head is kept within the bracket [sd_lo, sd_hi] its residual's signs give (a relief
     valve's flow is convex, then concave in the head: plain Newton steps can cycle).
+    A pocket (``_find_pockets``: junctions that store nothing, cut off from the rest by
+    shut devices; labels in the scratch ``group``) has no head of its own: its first node
+    takes the head ``cut_off_head`` gives (scratch ``h_cut``, NaN elsewhere) in place of
+    its continuity, which the others' then imply, so the pocket drains to zero pressure
+    through its orifices or keeps its head; the solve fails if a fixed demand is drawn in
+    a pocket, which nothing can supply. A shut pilot valve's port at a one-node pocket
+    joins its control chamber: the pocket starts from the chamber's head ``n_pocket``
+    (NaN elsewhere, see :func:`_pilot_at_pockets`).
     """
     n0 = c_noff[c]
     nn = c_noff[c + 1] - n0
@@ -171,6 +295,21 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
         for i in range(nn):
             sd_lo[i] = -np.inf
             sd_hi[i] = np.inf
+            h_cut[i] = np.nan
+        if _find_pockets(n0, nn, d0, nd, cmode, n_type, n_S, n_sd, nv, c_nodes, c_devs,
+                         d_type, d_lu, d_ld, d_k, d_cv, d_cvs, group):
+            for i in range(nn):
+                if group[i] < 0:
+                    continue
+                g = c_nodes[n0 + i]
+                if abs(n_qd[g]) > CUT_OFF_FLOW:
+                    return False  # a fixed demand with no supply left
+                if group[i] == i:
+                    h_cut[i] = n_H[g] if np.isnan(n_pocket[g]) else n_pocket[g]
+            for i in range(nn):
+                if group[i] >= 0:
+                    g = c_nodes[n0 + i]
+                    h_cut[group[i]] = cut_off_head(h_cut[group[i]], n_ko[g], n_z[g])
         for _it in range(60):
             for i in range(n):
                 f[i] = 0.0
@@ -188,6 +327,9 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                     a[i, i] = -n_S[g] - n_area[g] / dt
                 elif cmode == DVCM and nv[g, NV_FIX] > 0.0:
                     f[i] = h - nv[g, NV_HV]
+                    a[i, i] = 1.0
+                elif not np.isnan(h_cut[i]):  # cut off: its devices carry no flow
+                    f[i] = h - h_cut[i]
                     a[i, i] = 1.0
                 else:
                     qo, dqo = orifice(h - n_z[g], n_ko[g])
@@ -212,11 +354,11 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                 ra = nn + nd + j
                 q = x[rq]
                 al = x[ra]
-                if n_type[c_nodes[n0 + iu]] != RESERVOIR and not (
+                if n_type[c_nodes[n0 + iu]] != RESERVOIR and np.isnan(h_cut[iu]) and not (
                         cmode == DVCM and nv[c_nodes[n0 + iu], NV_FIX] > 0.0):
                     f[iu] -= q
                     a[iu, rq] -= 1.0
-                if n_type[c_nodes[n0 + idn]] != RESERVOIR and not (
+                if n_type[c_nodes[n0 + idn]] != RESERVOIR and np.isnan(h_cut[idn]) and not (
                         cmode == DVCM and nv[c_nodes[n0 + idn], NV_FIX] > 0.0):
                     f[idn] += q
                     a[idn, rq] += 1.0
@@ -374,6 +516,11 @@ def advance(step0, n_steps, dt,
     al_save = np.zeros(c_size)
     sd_lo = np.zeros(c_size)
     sd_hi = np.zeros(c_size)
+    h_cut = np.zeros(c_size)
+    group = np.zeros(c_size, np.int64)
+    n_pocket = np.full(n_nodes, np.nan)
+    z_save = np.zeros(pilot_z.shape[1])
+    z_before = np.zeros(pilot_z.shape[1])
     for step in range(step0, step0 + n_steps):
         t = (step + 1) * dt
         # time-dependent inputs
@@ -390,16 +537,6 @@ def advance(step0, n_steps, dt,
             if d_tau_s[d] >= 0:
                 d_k[d] = resistance(schedule_value(d_tau_s[d], t, s_off, s_t, s_v),
                                     d_kfull[d], d_koff[d])
-            if d_type[d] == PILOT:  # internal dynamics over the step, at the last heads
-                j = d_pilot[d]
-                iu = d_nu[d]
-                idn = d_nd[d]
-                p1 = pilot.pressure_of(n_H[iu], n_z[iu], pilot_par[j])
-                p2 = pilot.pressure_of(n_H[idn], n_z[idn], pilot_par[j])
-                k, q_feed, q_pilot, _ = pilot.advance(pilot_z[j], p1, p2, pilot_par[j], dt)
-                d_k[d] = k
-                pilot_side[j, 0] = q_feed
-                pilot_side[j, 1] = q_pilot
             if d_type[d] == CHECK and d_cstart[d] < np.inf:  # a disc travelling shut
                 tau = 1.0 - (t - d_cstart[d]) / d_ctime[d]
                 if tau <= 0.0:
@@ -413,10 +550,36 @@ def advance(step0, n_steps, dt,
                     d_tripped[d] = 1
                 if d_speed_s[d] >= 0:
                     d_alpha_set[d] = schedule_value(d_speed_s[d], t, s_off, s_t, s_v)
-        for d in range(n_dev):
-            if d_type[d] == PILOT:
-                n_qx[d_nu[d]] += pilot_side[d_pilot[d], 0]
-                n_qx[d_nd[d]] -= pilot_side[d_pilot[d], 1]
+        for d in range(n_dev):  # pilot valves: internal dynamics over the step, at the
+            if d_type[d] != PILOT:  # last heads, once every other device has its state
+                continue
+            j = d_pilot[d]
+            iu = d_nu[d]
+            idn = d_nd[d]
+            p1 = pilot.pressure_of(n_H[iu], n_z[iu], pilot_par[j])
+            p2 = pilot.pressure_of(n_H[idn], n_z[idn], pilot_par[j])
+            n_pocket[iu] = np.nan
+            n_pocket[idn] = np.nan
+            z_before[:] = pilot_z[j]
+            k, q_feed, q_pilot, _ = pilot.advance(pilot_z[j], p1, p2, pilot_par[j], dt)
+            d_k[d] = k
+            if k == np.inf:  # shut: a port at a pocket of no volume passes no side flow
+                at_in = _pocket(iu, n_type, n_S, n_sd, d_type, d_nu, d_nd, d_k, d_cv, d_cvs)
+                at_out = _pocket(idn, n_type, n_S, n_sd, d_type, d_nu, d_nd, d_k, d_cv, d_cvs)
+                if at_in or at_out:
+                    pilot_z[j, :] = z_before
+                    k, q_feed, q_pilot, p1, p2 = _pilot_at_pockets(
+                        pilot_z[j], p1, p2, pilot_par[j], dt, at_in, at_out, z_save)
+                    d_k[d] = k
+                    rho_g = pilot_par[j, pilot.RHO] * G
+                    if at_in:
+                        n_pocket[iu] = n_z[iu] + p1 / rho_g
+                    if at_out:
+                        n_pocket[idn] = n_z[idn] + p2 / rho_g
+            pilot_side[j, 0] = q_feed
+            pilot_side[j, 1] = q_pilot
+            n_qx[iu] += q_feed
+            n_qx[idn] -= q_pilot
         # 1. boundary characteristics of every pipe
         if fmode == QUASI_STEADY and cmode == NO_CAVITY:
             for p in range(n_pipes):
@@ -470,7 +633,8 @@ def advance(step0, n_steps, dt,
                                d_QR, d_HR, d_alpha, d_beta, d_tripped, d_alpha_set,
                                d_kspeed, d_tab, wh, wb, d_ctime, d_cstart, d_kfull,
                                d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f,
-                               cmode, psi, nv, n_sd, sd_kind, sd_par, sd_st, sd_lo, sd_hi)
+                               cmode, psi, nv, n_sd, sd_kind, sd_par, sd_st, sd_lo, sd_hi,
+                               h_cut, group, n_pocket)
             if ok and cmode != NO_CAVITY:
                 for _pass in range(2 * (c_noff[c + 1] - c_noff[c]) + 2):
                     if cmode == DGCM or not cavity_cluster(
@@ -487,7 +651,8 @@ def advance(step0, n_steps, dt,
                                        d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime,
                                        d_cstart, d_kfull, d_koff, n_qx, c_noff, c_nodes,
                                        c_doff, c_devs, a, x, f, cmode, psi, nv, n_sd,
-                                       sd_kind, sd_par, sd_st, sd_lo, sd_hi)
+                                       sd_kind, sd_par, sd_st, sd_lo, sd_hi,
+                                       h_cut, group, n_pocket)
                     if not ok:
                         break
                 if ok:

@@ -147,7 +147,13 @@ class Transient:
         return self
 
     def pump_speed(self, pump: str, times, speeds) -> Transient:
-        """Drive pump ``pump``'s relative speed N/N_R through ``speeds`` at ``times`` [s]."""
+        """Drive pump ``pump``'s speed through ``speeds`` at ``times`` [s], relative to its
+        running speed: 1.0 is the speed it runs at in the steady state (the speed ratio
+        N/N_R at which its characteristic passes through EPANET's operating point, see
+        ``Results.stats['pump_speed_epanet_vs_model']``; for a pump at rest in the steady
+        state, EPANET's speed setting). The pump keeps its running speed until the first
+        time, then follows the table linearly (a jump there if the first speed is not
+        1.0; two equal times make a step)."""
         self._require_link(pump, "pump", "pump_speed")
         self._speeds[pump] = check_series(f"pump_speed({pump!r})", times, speeds,
                                           self.duration, lower=0.0)
@@ -165,7 +171,15 @@ class Transient:
         return self
 
     def demand_schedule(self, node: str, times, demands) -> Transient:
-        """Drive junction ``node``'s fixed demand [m³/s] through ``demands`` at ``times``."""
+        """Drive junction ``node``'s demand [m³/s] through ``demands`` at ``times`` [s].
+
+        The demand keeps its steady value until the first time, then follows the table
+        linearly (a jump there if the first value differs; two equal times make a step).
+        With ``demand_model='fixed'`` the table is the node's fixed demand. With
+        'orifice' it is the consumer's demand at its steady pressure p0: the consumer
+        draws q(t) = demand(t)·sqrt(p/p0), still following pressure (an EPANET emitter at
+        the node is kept beside it); a junction whose demand stays fixed under 'orifice'
+        (an inflow, or no steady pressure) is driven as under 'fixed'."""
         self._require_node(node, "demand_schedule", ("junction",))
         self._demands[node] = check_series(f"demand_schedule({node!r})", times, demands,
                                            self.duration)
@@ -414,11 +428,23 @@ class Transient:
                              f"{' or '.join(kinds)}")
 
     def _schedules(self, model: Model) -> Schedules:
+        """The schedule tables of the run's events, their indices set in ``model.arrays``.
+
+        Every table holds the input's steady value until its first time. Pump speeds are
+        relative to the running speed (``pump_speed``); under orifice demands a demand
+        schedule moves the consumer's orifice (``demand_schedule``), added to a burst's
+        coefficient at the same node. Raises InputError if the valve movements cut a fixed
+        demand off from every supply (``assemble.check_supply``)."""
+        from hydronet.elements.surge_devices import KINDS as SURGE_KINDS
+        from hydronet.transient.assemble import check_supply
+        from hydronet.transient.events import sum_tables
+
         a = model.arrays
         sched = Schedules()
         moves: dict[str, list[_ValveMove]] = {}
         for m in self._valve_moves:
             moves.setdefault(m.link, []).append(m)
+        openings: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for link, ms in moves.items():
             did = link if self.net.link_kind(link) == "valve" else f"{link}#valve"
             d = model.device_index[did]
@@ -433,21 +459,44 @@ class Transient:
                     tau = m.final
                 times.append(t)
                 values.append(v)
-            a["d_tau_s"][d] = sched.add(np.concatenate(times), np.concatenate(values))
+            openings[d] = (np.concatenate(times), np.concatenate(values))
+            a["d_tau_s"][d] = sched.add(*openings[d])
         for pump, at in self._trips.items():
             a["d_trip_t"][model.device_index[pump]] = at
         for pump, (t, v) in self._speeds.items():
             d = model.device_index[pump]
-            a["d_speed_s"][d] = sched.add(*with_initial(t, v, float(a["d_alpha"][d])))
+            epanet_speed, running = model.pump_speed[pump]
+            reference = running if running > 0.0 else epanet_speed  # speed 1.0 [N/N_R]
+            a["d_speed_s"][d] = sched.add(*with_initial(t, v * reference,
+                                                        float(a["d_alpha"][d])))
         for node, (t, v) in self._heads.items():
             i = model.node_index[node]
             a["n_Hres_s"][i] = sched.add(*with_initial(t, v, float(a["n_Hres"][i])))
+        fixed_demands: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        orifice_shifts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for node, (t, v) in self._demands.items():
             i = model.node_index[node]
-            a["n_qd_s"][i] = sched.add(*with_initial(t, v, float(a["n_qd"][i])))
+            p0 = float(a["n_H"][i] - a["n_z"][i])
+            if self.demand_model == "orifice" and p0 > 0.0 and \
+                    float(self._steady.demand[node]) >= 0.0:  # a consumer following pressure
+                if np.any(v < 0.0):
+                    raise InputError(f"demand_schedule({node!r}): under demand_model="
+                                     f"'orifice' the demands of a consumer must be ≥ 0 m³/s")
+                consumer = float(a["n_ko0"][i]) - float(self.net.nodes.at[node, "emitter"])
+                orifice_shifts[i] = with_initial(t, v / math.sqrt(p0) - consumer, 0.0)
+            else:
+                fixed_demands[i] = with_initial(t, v, float(a["n_qd"][i]))
+                a["n_qd_s"][i] = sched.add(*fixed_demands[i])
         for node, (start, duration, coeff) in self._bursts.items():
             i = model.node_index[node]
-            a["n_ko_s"][i] = sched.add(*with_initial(*ramp(start, duration, 0.0, coeff), 0.0))
+            burst = with_initial(*ramp(start, duration, 0.0, coeff), 0.0)
+            orifice_shifts[i] = sum_tables(orifice_shifts[i], burst) \
+                if i in orifice_shifts else burst
+        for i, table in orifice_shifts.items():
+            a["n_ko_s"][i] = sched.add(*table)
+        storing = np.isin(a["sd_kind"], [SURGE_KINDS[k] for k in
+                                         ("surge_tank", "one_way_tank", "air_vessel")])
+        check_supply(model, openings, fixed_demands, a["sd_node"][storing], self.net.name)
         return sched
 
     def _card_move(self, curve, link: str, move: _ValveMove, tau_from: float):
