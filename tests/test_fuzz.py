@@ -462,7 +462,7 @@ def _run_network(case: dict, entry: Path, folder: Path) -> tuple[str, str]:
     duration = rng.choice((0.05, 0.1, 0.2))
     dt = duration / rng.choice((10, 20, 40))
     event = _event(net)
-    sim = hydronet.Transient(net, dt=dt, duration=duration)
+    sim = hydronet.Transient(net, dt=dt, duration=duration, allow_coarse=True)
     if event[0] == "close":
         sim.close_valve(event[1], 0.2 * duration, 0.5 * duration)
     elif event[0] == "trip":
