@@ -419,7 +419,7 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
     s = res.stats
     print(f"grid: {sim.grid.report()}")
     if s.get("dt_reason"):
-        print(f"dt = {s['dt'] * 1000:.4g} ms: {s['dt_reason']}")
+        print(s["dt_reason"])
     print(f"run: {s['n_steps']} steps x {s['n_points']} points in {s['wall_s']:.2f} s "
           f"({s['point_steps_per_s']:.3g} point-steps/s)")
     worst = env["pressure_max"].idxmax()
@@ -436,11 +436,36 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
     if assumed:
         print(f"estimated inputs ({len(assumed)}, not given in the network; listed in "
               f"settings.json):")
-        for item in assumed:
-            print("  " + _assumption(item))
+        for line in _assumption_lines(assumed):
+            print("  " + line)
     saved = sorted(p.name for p in out.iterdir())
     print(f"wrote {out}/ ({', '.join(saved)})")
     return 0
+
+
+GROUPED_ASSUMPTIONS = 3  # more estimates of one quantity than this print as one line
+
+
+def _assumption_lines(assumed: list[dict]) -> list[str]:
+    """One line per estimate; a quantity estimated for many elements (the friction factor
+    of pipes without steady flow) as one line naming the elements and the value range."""
+    by_quantity: dict[str, list[dict]] = {}
+    for item in assumed:
+        by_quantity.setdefault(str(item.get("quantity", "?")), []).append(item)
+    lines = []
+    for quantity, items in by_quantity.items():
+        if len(items) <= GROUPED_ASSUMPTIONS:
+            lines += [_assumption(item) for item in items]
+            continue
+        values = [v for v in (item.get("value") for item in items)
+                  if isinstance(v, int | float) and not isinstance(v, bool)]
+        ids = ", ".join(str(item.get("element", "?")) for item in items[:8])
+        more = f" and {len(items) - 8} more" if len(items) > 8 else ""
+        span = f" = {min(values):.4g} … {max(values):.4g}" if values else ""
+        unit = f" {items[0]['unit']}" if items[0].get("unit") else ""
+        basis = f" ({items[0]['basis']})" if items[0].get("basis") else ""
+        lines.append(f"{len(items)} elements ({ids}{more}): {quantity}{span}{unit}{basis}")
+    return lines
 
 
 def _assumption(item: dict) -> str:

@@ -148,10 +148,23 @@ def test_dt_reason_estimates_and_warnings_are_shown(tmp_path, capsys, monkeypatc
     captured = capsys.readouterr()
     saved = json.loads((tmp_path / "run" / "settings.json").read_text())
     reason = saved["stats"]["dt_reason"]
-    assert f"dt = 10 ms: {reason}" in captured.out
+    assert reason in captured.out.splitlines()  # the reason names the dt once
     assert ("  pump 335: inertia = 12.5 kg m² (Thorley's correlation from the rated "
             "power)") in captured.out
     err = captured.err.splitlines()
     assert "hydronet: warning: pressure beyond the rating" in err
     assert not any("inertia estimated" in line for line in err)
     assert not any(".py:" in line for line in err), captured.err
+
+
+def test_many_estimates_of_one_quantity_print_as_one_line():
+    """Seven pipes without steady flow (Net3) print one friction line, not seven."""
+    from hydronet.cli import _assumption_lines
+
+    items = [dict(element=p, quantity="friction factor", value=v, basis="at 0.3 m/s")
+             for p, v in zip("ABCDEFG", (0.01, 0.02, 0.03, 0.015, 0.02, 0.02, 0.025),
+                             strict=True)]
+    items.append(dict(element="335", quantity="inertia", value=12.5, unit="kg·m²"))
+    lines = _assumption_lines(items)
+    assert lines == ["7 elements (A, B, C, D, E, F, G): friction factor = 0.01 … 0.03 "
+                     "(at 0.3 m/s)", "335: inertia = 12.5 kg·m²"]
