@@ -20,6 +20,7 @@ from pathlib import Path
 
 from hydronet import __version__
 from hydronet.errors import AssumptionWarning, HydronetError, HydronetWarning
+from hydronet.transient.event_kinds import EVENTS, apply_event, parse_cli_event, parse_event
 
 DEMO_NETWORK = "Net3.inp"
 DEMO_PUMP = "335"
@@ -155,6 +156,11 @@ def _parser() -> argparse.ArgumentParser:
     ph.add_argument("--device", metavar="NODE=CARD[,KEY=VALUE...]", action="append",
                     default=[], help="a surge device from the catalogue at a junction, e.g. "
                                      "J1=air-vessel-2m3,gas_volume_m3=0.8 (repeatable)")
+    ev.add_argument("--event", metavar="KIND:KEY=VALUE,...", action="append", default=[],
+                    help="any event of the API by name, keys with units as in study files, "
+                         "lists as a;b;c: e.g. trip_pump:pump=335,at_s=1 or "
+                         "head_schedule:node=River,times_s=1;2,heads_m=220;230 "
+                         "(repeatable; kinds: " + ", ".join(EVENTS) + ")")
     ev.add_argument("--coeff", type=float, default=0.01,
                     help="burst orifice coefficient [m³/s per √m]")
     rec = surge.add_argument_group("recording (the envelopes always cover every node and "
@@ -269,14 +275,38 @@ def _ids(text: str | None) -> list[str] | None:
     return [part.strip() for part in text.split(",") if part.strip()]
 
 
+def _flag_events(args) -> list[dict]:
+    """The events of the short flags (--close, --open, --trip, --burst) as parsed event
+    tables of the one event vocabulary (``hydronet.transient.event_kinds``)."""
+    tables = []
+    for kind, links, final in (("close_valve", args.close, 0.0), ("open_valve", args.open, 1.0)):
+        tables += [dict(kind=kind, link=link, start_s=args.start, duration_s=args.duration,
+                        final=final if args.final is None else args.final, law=args.law,
+                        exponent=args.exponent) for link in links]
+    tables += [dict(kind="trip_pump", pump=pump, at_s=args.at) for pump in args.trip]
+    tables += [dict(kind="burst", node=node, start_s=args.burst_start,
+                    duration_s=args.burst_duration, coeff_m3s_per_sqrt_m=args.coeff)
+               for node in args.burst]
+    flags = {"close_valve": "--close", "open_valve": "--open", "trip_pump": "--trip",
+             "burst": "--burst"}
+    out = []
+    for table in tables:
+        try:
+            out.append(parse_event(table, args.tend))
+        except HydronetError as exc:
+            raise HydronetError(f"{flags[table['kind']]}: {exc}") from None
+    return out
+
+
 def _surge(args) -> int:
     import hydronet
     from hydronet.report.folders import check_output_folder
 
     out = check_output_folder(args.out)
     net = hydronet.load(args.network, wave_speed=args.wave_speed)
-    if not (args.close or args.open or args.trip or args.burst):
-        raise hydronet.InputError("surge needs an event: --close, --open, --trip or --burst")
+    if not (args.close or args.open or args.trip or args.burst or args.event):
+        raise hydronet.InputError("surge needs an event: --close, --open, --trip, --burst or "
+                                  "--event")
     if args.record_every < 1:
         raise hydronet.InputError(f"--record-every must be a positive number of steps, got "
                                   f"{args.record_every}")
@@ -297,16 +327,8 @@ def _surge(args) -> int:
             raise hydronet.InputError(f"--device {spec!r}: expected NODE=CARD[,KEY=VALUE...] "
                                       f"with numeric values") from None
         sim.add_device(node, card, **params)
-    for link in args.close:
-        sim.close_valve(link, args.start, args.duration,
-                        0.0 if args.final is None else args.final, args.law, args.exponent)
-    for link in args.open:
-        sim.open_valve(link, args.start, args.duration,
-                       1.0 if args.final is None else args.final, args.law, args.exponent)
-    for pump in args.trip:
-        sim.trip_pump(pump, args.at)
-    for node in args.burst:
-        sim.burst(node, args.burst_start, args.burst_duration, args.coeff)
+    for event in _flag_events(args) + [parse_cli_event(e, args.tend) for e in args.event]:
+        apply_event(sim, event)
     return _run_and_write(net, sim, out, not args.no_progress, args.csv)
 
 

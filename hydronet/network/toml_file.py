@@ -47,10 +47,16 @@ def read_toml(path: str | Path, what: str) -> dict:
 
 
 def did_you_mean(word: str, options: Iterable[str], brackets: bool = False) -> str:
-    """' (did you mean `x`?)' for the closest of ``options`` to ``word``, or ''."""
+    """' (did you mean `x`?)' for the closest of ``options`` to ``word``, or ''.
+
+    A word that begins exactly one option (a key without its unit suffix: ``inertia`` for
+    ``inertia_kg_m2``) names that option; otherwise the closest by difflib."""
     word = str(word)
+    options = [str(o) for o in options]
+    extended = [o for o in options if len(word) >= 2 and o.startswith(word) and o != word]
     cutoff = 0.5 if len(word) <= 4 else 0.6  # short ids: one wrong character is a match
-    close = difflib.get_close_matches(word, [str(o) for o in options], n=1, cutoff=cutoff)
+    close = extended if len(extended) == 1 else \
+        difflib.get_close_matches(word, options, n=1, cutoff=cutoff)
     if not close:
         return ""
     return f" (did you mean `[{close[0]}]`?)" if brackets else f" (did you mean `{close[0]}`?)"

@@ -31,13 +31,13 @@ import copy
 import dataclasses
 import hashlib
 import json
-import math
 import warnings
 
 import numpy as np
 
 from hydronet.errors import InputError
 from hydronet.optimise.study import Study
+from hydronet.transient.event_kinds import apply_event
 from hydronet.units import m3_per_s_to_t_per_h, mpa_to_head
 
 SERIES_POINTS = 2000  # the valve flow of a transient run is kept at about this many points
@@ -187,7 +187,8 @@ def simulate(spec: dict) -> dict:
                                  steady_state=state, allow_coarse=True,
                                  friction=sc.get("friction", "quasi-steady"),
                                  cavitation=sc.get("cavitation"))
-        _add_events(sim, net, sc, state)
+        for event in sc["events"]:
+            apply_event(sim, event)
         sim.record(nodes=[row["start"], row["end"]], links=[link])
         res = sim.run()
     flow = res.flow[link] * m3_per_s_to_t_per_h(1.0)
@@ -234,33 +235,6 @@ def settling(signal, t_step: float, band: float = 0.05, tail: float = 0.5
 def _gauge(head, net):
     junctions = net.nodes.index[net.nodes["type"] == "junction"]
     return head[junctions] - net.nodes.loc[junctions, "elevation"]
-
-
-def _add_events(sim, net, sc: dict, state) -> None:
-    for e in sc["events"]:
-        kind = e["kind"]
-        if kind == "reservoir_step":
-            h0 = float(state.head[e["node"]]) if e["node"] in state.head.index else math.nan
-            if "to_MPa" in e:
-                h1 = mpa_to_head(e["to_MPa"])
-            elif "to_head_m" in e:
-                h1 = float(e["to_head_m"])
-            else:
-                h1 = h0 + float(e["delta_m"])
-            sim.head_schedule(e["node"], [e["at_s"], e["at_s"]], [h0, h1])
-        elif kind == "demand_step":
-            nodes = e.get("nodes", "all")
-            if nodes == "all":
-                table = net.nodes
-                nodes = list(table.index[(table["type"] == "junction") &
-                                         (table["base_demand"] > 0)])
-            for node in nodes:
-                q0 = float(state.demand[node])
-                sim.demand_schedule(node, [e["at_s"], e["at_s"]], [q0, q0 * e["factor"]])
-        elif kind == "close_valve":
-            sim.close_valve(e["link"], e["start_s"], e["duration_s"], e.get("final", 0.0))
-        else:
-            sim.open_valve(e["link"], e["start_s"], e["duration_s"], e.get("final", 1.0))
 
 
 def aggregate(study: Study, records: list[dict]) -> dict:

@@ -59,9 +59,15 @@ is measured from; default the first event), ``band`` (settling band, 0.05) and `
 (the window of the stable value, 0.5 s), ``friction`` (a ``Transient`` friction model,
 default "quasi-steady") and ``cavitation`` ("dvcm" or "dgcm"; default none: then
 pressures below vapour are not physical and a vapour constraint judges them).
-Events: ``reservoir_step`` (``node``, ``at_s`` and one of ``to_MPa``, ``to_head_m``,
-``delta_m``), ``demand_step`` (``nodes`` = list or ``"all"``, ``at_s``, ``factor``),
-``close_valve``/``open_valve`` (``link``, ``start_s``, ``duration_s``, ``final``).
+Events: every event of the Python API, by its ``Transient`` method's name, with the keys
+of :mod:`hydronet.transient.event_kinds` (the unit in each key's suffix): ``close_valve``/
+``open_valve`` (``link``, ``start_s``, ``duration_s``, ``final``, ``law``, ``exponent``),
+``trip_pump`` (``pump``, ``at_s``), ``pump_speed`` (``pump``, ``times_s``, ``speeds``),
+``head_schedule`` (``node``, ``times_s``, ``heads_m``), ``demand_schedule`` (``node``,
+``times_s``, ``demands_m3s``), ``burst`` (``node``, ``start_s``, ``duration_s``,
+``coeff_m3s_per_sqrt_m``), ``reservoir_step`` (``node``, ``at_s`` and one of ``to_MPa``,
+``to_head_m``, ``delta_m``), ``demand_step`` (``nodes`` = list or ``"all"``, ``at_s``,
+``factor``).
 
 Objectives (:data:`OBJECTIVES`, all minimised, each the worst case over the scenarios):
 the flow ones are figures of the valve's flow [t/h]; the ``outlet_*`` ones of the gauge
@@ -91,6 +97,7 @@ from pathlib import Path
 from hydronet.errors import InputError
 from hydronet.network.toml_file import did_you_mean, read_toml
 from hydronet.transient.assemble import CAVITATION_MODELS, FRICTION_MODELS
+from hydronet.transient.event_kinds import element_ids, event_start, parse_event
 from hydronet.units import mpa_to_head
 
 UNITS = {"N/mm": 1e3, "N/m": 1.0, "mm": 1e-3, "m": 1.0, "kg": 1.0, "g": 1e-3, "MPa": 1e6,
@@ -110,7 +117,6 @@ DYNAMIC_OBJECTIVES = ("response_time_s", "peak_flow_t_per_h", "overshoot_percent
                       "outlet_pressure_peak_m", "outlet_response_time_s")  # need a transient
 SCHEME_OBJECTIVE = {"A": "response_time_s", "B": "peak_flow_t_per_h",
                     "C": "flow_error_t_per_h"}
-EVENT_KINDS = ("reservoir_step", "demand_step", "close_valve", "open_valve")
 TOP_KEYS = {"name", "seed", "network", "wave_speed_m_per_s", "card", "card_overrides",
             "setpoint_t_per_h", "locations", "variables", "scenarios", "objectives",
             "constraints", "doe", "surrogate", "optimiser", "verification", "execution"}
@@ -122,10 +128,6 @@ SECTION_KEYS = {  # the fixed keys of each table ([surrogate] and [optimiser] al
     "verification": {"front_points", "tolerance", "max_rounds", "choose"},
     "execution": {"retries"},
 }
-EVENT_KEYS = {"reservoir_step": {"kind", "node", "at_s", "to_MPa", "to_head_m", "delta_m"},
-              "demand_step": {"kind", "nodes", "at_s", "factor"},
-              "close_valve": {"kind", "link", "start_s", "duration_s", "final"},
-              "open_valve": {"kind", "link", "start_s", "duration_s", "final"}}
 STEADY_KEYS = {"name", "kind", "reservoir_pressure_MPa", "reservoir_head_m", "head_offset_m"}
 MAX_SAMPLES = 100_000  # DOE designs
 MAX_STEPS = 10_000_000  # time steps of one transient scenario (duration_s / dt_s)
@@ -453,8 +455,7 @@ def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
                 r.fail(where + "dt_s", f"{scenario.duration_s} s at dt {scenario.dt_s} s is "
                                        f"more than {MAX_STEPS:,} steps")
             scenario.events = _events(r, s.get("events", []), where, scenario.duration_s)
-            first = min((e.get("at_s", e.get("start_s")) for e in scenario.events),
-                        default=0.0)
+            first = min((event_start(e) for e in scenario.events), default=0.0)
             scenario.t_step_s = r.number(s, "t_step_s", first, 0.0, scenario.duration_s, where)
             scenario.band = r.number(s, "band", 0.05, 1e-6, 1.0, where)
             scenario.tail_s = r.number(s, "tail_s", 0.5, 1e-6, scenario.duration_s, where)
@@ -474,36 +475,16 @@ def _scenarios(r: _Reader, data: dict) -> list[Scenario]:
 
 
 def _events(r: _Reader, events, where: str, duration: float) -> list[dict]:
+    """Each event table checked against the transient's event vocabulary
+    (:mod:`hydronet.transient.event_kinds`: every event the Python API has)."""
     if not isinstance(events, list):
         r.fail(where + "events", "must be a list of inline tables")
     out = []
     for j, e in enumerate(events):
-        w = f"{where}events[{j}]."
-        if not isinstance(e, dict) or e.get("kind") not in EVENT_KINDS:
-            r.fail(w + "kind", f"expected one of {', '.join(EVENT_KINDS)}, got "
-                               f"{e.get('kind') if isinstance(e, dict) else e!r}")
-        kind = e["kind"]
-        r.keys(e, EVENT_KEYS[kind], w)
-        if kind == "reservoir_step":
-            r.string(e, "node", w)
-            r.number(e, "at_s", None, 0.0, duration, w)
-            targets = [k for k in ("to_MPa", "to_head_m", "delta_m") if k in e]
-            if len(targets) != 1:
-                r.fail(w + "to_MPa", "give exactly one of to_MPa, to_head_m, delta_m")
-            r.number(e, targets[0], None, -1e5, 1e5, w)
-        elif kind == "demand_step":
-            nodes = e.get("nodes", "all")
-            if nodes != "all" and not (isinstance(nodes, list) and nodes and all(
-                    isinstance(n, str) for n in nodes)):
-                r.fail(w + "nodes", "must be 'all' or a list of junction ids")
-            r.number(e, "at_s", None, 0.0, duration, w)
-            r.number(e, "factor", None, 0.0, 1e3, w)
-        else:
-            r.string(e, "link", w)
-            r.number(e, "start_s", None, 0.0, duration, w)
-            r.number(e, "duration_s", None, 0.0, duration, w)
-            r.number(e, "final", 0.0 if kind == "close_valve" else 1.0, 0.0, 1.0, w)
-        out.append(dict(e))
+        try:
+            out.append(parse_event(e, duration, f"{where}events[{j}]."))
+        except InputError as exc:
+            raise InputError(f"{r.path}: {exc}") from None
     return out
 
 
@@ -628,9 +609,6 @@ def _check_against_network(r: _Reader, study: Study, data: dict) -> None:
             for node in data["scenarios"][i].get(table, {}):
                 node_of(f"{where}{table}.{node}", node, "reservoir")
         for j, e in enumerate(sc.events):
-            w = f"{where}events[{j}]."
-            if e["kind"] == "reservoir_step":
-                node_of(w + "node", e["node"], "reservoir")
-            elif e["kind"] == "demand_step" and e.get("nodes", "all") != "all":
-                for node in e["nodes"]:
-                    node_of(w + "nodes", node, "junction")
+            for key, element, wanted in element_ids(e):
+                if wanted in ("reservoir", "junction"):
+                    node_of(f"{where}events[{j}].{key}", element, wanted)

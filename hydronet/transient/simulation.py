@@ -32,7 +32,7 @@ from hydronet.transient.assemble import (
 from hydronet.transient.events import Schedules, check_series, check_time, ramp, with_initial
 from hydronet.transient.grid import DEFAULT_TOLERANCE, DtChoice, Grid, TimeScale, make_grid
 from hydronet.transient.results import Results
-from hydronet.units import RHO_WATER, G
+from hydronet.units import RHO_WATER, G, mpa_to_head
 
 PROGRESS_BLOCKS = 100  # the compiled loop returns to Python this often when showing progress
 WARN_LENGTH_SHARE = 0.05  # warn when pipes beyond the wave-speed tolerance exceed this share
@@ -254,6 +254,43 @@ class Transient:
         self._bursts[node] = (start, float(duration), float(coeff))
         self.events.append(dict(event="burst", node=node, start=start,
                                 duration=float(duration), coeff=float(coeff)))
+        return self
+
+    def reservoir_step(self, node: str, at: float, to_head: float | None = None,
+                       to_pressure_mpa: float | None = None, delta: float | None = None
+                       ) -> Transient:
+        """Step reservoir ``node``'s head at time ``at`` [s] (an inlet-pressure step) to
+        ``to_head`` [m], to the head of ``to_pressure_mpa`` [MPa] (p/(ρg) above the datum),
+        or by ``delta`` [m]: give exactly one. A :meth:`head_schedule` with one jump."""
+        targets = [v for v in (to_head, to_pressure_mpa, delta) if v is not None]
+        if len(targets) != 1:
+            raise InputError(f"reservoir_step({node!r}): give exactly one of to_head, "
+                             f"to_pressure_mpa, delta")
+        node = self._require_node(node, "reservoir_step", ("reservoir",))
+        h0 = float(self._state().head[node])
+        if to_head is not None:
+            h1 = float(to_head)
+        elif to_pressure_mpa is not None:
+            h1 = mpa_to_head(float(to_pressure_mpa))
+        else:
+            h1 = h0 + float(delta)
+        return self.head_schedule(node, [at, at], [h0, h1])
+
+    def demand_step(self, nodes="all", at: float = 0.0, factor: float = 1.0) -> Transient:
+        """Multiply the demand of junctions ``nodes`` ('all': every junction with a base
+        demand) by ``factor`` at time ``at`` [s]. A :meth:`demand_schedule` with one jump
+        per junction."""
+        if isinstance(nodes, str) and nodes == "all":
+            table = self.net.nodes
+            nodes = list(table.index[(table["type"] == "junction") &
+                                     (table["base_demand"] > 0)])
+        elif isinstance(nodes, str):
+            nodes = [nodes]
+        demand = self._state().demand
+        for node in nodes:
+            node = self._require_node(node, "demand_step", ("junction",))
+            q0 = float(demand[node])
+            self.demand_schedule(node, [at, at], [q0, q0 * float(factor)])
         return self
 
     # ---------------------------------------------------------------- surge devices
