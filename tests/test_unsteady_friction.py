@@ -229,14 +229,18 @@ def test_bad_friction_options():
 
 
 @pytest.mark.parametrize("friction, cavitation", [("brunone", "dvcm"), ("zielke", "dgcm")])
-def test_progress_blocks_do_not_change_the_run(friction, cavitation):
-    """The compiled loop returns to Python between progress blocks; the models' history
-    (previous flows, weighting terms, cavities) carries over exactly."""
+def test_progress_blocks_do_not_change_the_run(friction, cavitation, monkeypatch):
+    """The compiled loop returns to Python between blocks of steps (every run, so that
+    signals act within it); the models' history (previous flows, weighting terms,
+    cavities) carries over exactly: one block and a hundred give the same heads."""
+    from hydronet.transient import simulation
+
     net = hydronet.load(bundled("adelaide_rig.inp"))
     heads = []
-    for progress in (False, True):
+    for blocks in (1, 100):
+        monkeypatch.setattr(simulation, "PROGRESS_BLOCKS", blocks)
         sim = hydronet.Transient(net, dt=L / A_WAVE / 16, duration=0.5, friction=friction,
                                  cavitation=cavitation)
         sim.close_valve("V1", start=0.0, duration=0.009)
-        heads.append(sim.run(progress=progress).head["JV"])
+        heads.append(sim.run().head["JV"])
     assert np.abs(heads[0] - heads[1]).max() == 0.0

@@ -34,7 +34,8 @@ from hydronet.transient.grid import DEFAULT_TOLERANCE, DtChoice, Grid, TimeScale
 from hydronet.transient.results import Results
 from hydronet.units import RHO_WATER, G, mpa_to_head
 
-PROGRESS_BLOCKS = 100  # the compiled loop returns to Python this often when showing progress
+PROGRESS_BLOCKS = 100  # the compiled loop returns to Python this often in a run (for the
+#                        progress bar, and so that Ctrl-C and SIGTERM act within the run)
 WARN_LENGTH_SHARE = 0.05  # warn when pipes beyond the wave-speed tolerance exceed this share
 #                           of the network's length (a few short stubs are only reported)
 MEMORY_SHARE = 0.5  # refuse a run whose recording needs more of the available memory
@@ -505,7 +506,7 @@ class Transient:
 
         advance(0, 0)  # compiles (or loads the cache) outside the timed run phase
         setup_s = time.perf_counter() - t_setup
-        blocks = PROGRESS_BLOCKS if progress else 1
+        blocks = PROGRESS_BLOCKS
         bar = _progress_bar(n_steps, progress, self.net.name)
         t0 = time.perf_counter()
         done = 0
