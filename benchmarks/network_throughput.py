@@ -1,6 +1,6 @@
 """Run-phase throughput on real networks with pumps and valves, 20 s at dt = 2 ms.
 
-* Net3 (117 pipes, 2 pumps; EPA): pump 335 trips at 1 s and a valve at the end of pipe 101
+* Net3 (117 pipes, 2 pumps; EPA): pump 335 trips at 1 s and a valve at the end of pipe 20 (0.14 m³/s) closes over 2 s
   closes over 2 s from 2 s (Net3 has no EPANET valves; the valve is inserted at the
   pipe's end, a zero-length device like any valve).
 * ky10 (1,043 pipes, 13 pumps, 5 PRVs; KYPIPE via wntr): pump ~@Pump-1 trips at 1 s and
@@ -21,7 +21,7 @@ from _common import peak_rss_mb, report
 import hydronet
 
 CASES = {
-    "Net3": lambda sim: sim.trip_pump("335", at=1.0).close_valve("101", 2.0, 2.0),
+    "Net3": lambda sim: sim.trip_pump("335", at=1.0).close_valve("20", 2.0, 2.0),
     "ky10": lambda sim: sim.trip_pump("~@Pump-1", at=1.0).close_valve("~@RV-5", 1.0, 1.0),
 }
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.resources
+import os
 import signal
 import sys
 import threading
@@ -57,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         except Terminated:
             print("hydronet: terminated", file=sys.stderr)
             return EXIT_TERMINATED
+        except BrokenPipeError:  # the reader of our output went away (`| head`): quietly
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - Python flushes it at exit
+            return EXIT_ERROR
         except OSError as exc:  # a file fault outside the writers that name their path
             if args.traceback:
                 raise
