@@ -1,7 +1,7 @@
 """Run-phase throughput on real networks with pumps and valves, 20 s at dt = 2 ms.
 
-* Net3 (117 pipes, 2 pumps; EPA): pump 335 trips at 1 s and a valve at the end of pipe 20 (0.14 m³/s) closes over 2 s
-  closes over 2 s from 2 s (Net3 has no EPANET valves; the valve is inserted at the
+* Net3 (117 pipes, 2 pumps; EPA): pump 335 trips at 1 s and a valve at the end of pipe 20
+  (0.14 m³/s) closes over 2 s from 2 s (Net3 has no EPANET valves; the valve is inserted at the
   pipe's end, a zero-length device like any valve).
 * ky10 (1,043 pipes, 13 pumps, 5 PRVs; KYPIPE via wntr): pump ~@Pump-1 trips at 1 s and
   PRV ~@RV-5 closes over 1 s.
