@@ -3,7 +3,7 @@
 Errors print one line and exit with status 1 (``--traceback`` shows the Python traceback);
 an interruption (Ctrl-C: status 130, SIGTERM: status 143) first removes what was being
 written. Warnings print one line each (``hydronet: warning: ...``). Result folders are
-written whole or not at all (:mod:`hydronet.report.folders`).
+written whole or not at all (:mod:`hydronet.output_folders`).
 """
 
 from __future__ import annotations
@@ -226,7 +226,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _optimise(args) -> int:
     from hydronet.optimise.driver import run_study
-    from hydronet.report.folders import check_output_folder
+    from hydronet.output_folders import check_output_folder
 
     check_output_folder(args.out, resume=True)
     res = run_study(args.study, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -304,7 +304,7 @@ def _flag_events(args) -> list[dict]:
 
 def _surge(args) -> int:
     import hydronet
-    from hydronet.report.folders import check_output_folder
+    from hydronet.output_folders import check_output_folder
 
     out = check_output_folder(args.out)
     net = hydronet.load(args.network, wave_speed=args.wave_speed)
@@ -338,7 +338,7 @@ def _surge(args) -> int:
 
 def _demo(args) -> int:
     import hydronet
-    from hydronet.report.folders import check_output_folder
+    from hydronet.output_folders import check_output_folder
 
     out = check_output_folder(args.out)
     path = Path(str(importlib.resources.files("hydronet.networks") / DEMO_NETWORK))
@@ -357,7 +357,7 @@ def _spectrum(args) -> int:
 
     import hydronet
     from hydronet.frequency.admittance import NetworkAdmittance
-    from hydronet.report.folders import check_output_folder, staged_folder
+    from hydronet.output_folders import check_output_folder, staged_folder
     from hydronet.report.spectrum import plot_bode, spectrum_table
 
     out = check_output_folder(args.out)

@@ -85,7 +85,7 @@ def writes_then_fails(code: int):
 def test_staged_folder_replaces_only_when_complete(tmp_path):
     """A body that raises leaves the earlier folder byte for byte and no temporary
     folder; a body that finishes replaces it (files of the earlier one do not survive)."""
-    from hydronet.report.folders import staged_folder
+    from hydronet.output_folders import staged_folder
 
     target = tmp_path / "res"
     with staged_folder(target) as tmp:

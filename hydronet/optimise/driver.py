@@ -34,7 +34,7 @@ from hydronet.optimise import pareto, problem
 from hydronet.optimise.executor import Executor
 from hydronet.optimise.plugins import make_optimiser, make_surrogate
 from hydronet.optimise.study import SCHEME_OBJECTIVE, Study, load_study
-from hydronet.report.folders import check_output_folder, staged_files, writing
+from hydronet.output_folders import check_output_folder, staged_files, writing
 
 CV_FOLDS = 5
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.errors import HydronetError
-from hydronet.report.folders import writing
+from hydronet.output_folders import writing
 
 
 class StudyInterruptedError(HydronetError):

@@ -36,13 +36,12 @@ import warnings
 import numpy as np
 
 from hydronet.errors import InputError
-from hydronet.optimise.study import Study
+from hydronet.optimise.study import Study, load_network
 from hydronet.transient.event_kinds import apply_event
 from hydronet.units import m3_per_s_to_t_per_h, mpa_to_head
 
 SERIES_POINTS = 2000  # the valve flow of a transient run is kept at about this many points
 #                      (enough not to alias a pilot valve's tens-of-hertz oscillations)
-_NETWORKS: dict = {}  # per-process cache of loaded networks: (path, wave speed) -> Network
 _CARDS: dict = {}  # per-process cache of base cards (see base_card)
 
 
@@ -79,18 +78,6 @@ def _check_prv(study: Study, net, links: list[str]) -> list[str]:
                                  f"outlet_pressure_error_m is measured against an EPANET PRV "
                                  f"setting, but location {link!r} of {net.name} is a {kind}")
     return links
-
-
-def load_network(path: str, wave_speed: float):
-    """The network at ``path``, loaded once per process (callers must not mutate it)."""
-    import hydronet
-
-    key = (path, wave_speed)
-    if key not in _NETWORKS:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            _NETWORKS[key] = hydronet.load(path, wave_speed=wave_speed)
-    return _NETWORKS[key]
 
 
 def base_card(study: Study, location: str):

@@ -91,10 +91,12 @@ from __future__ import annotations
 import hashlib
 import importlib.resources
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.errors import InputError
+from hydronet.network import load
 from hydronet.network.toml_file import did_you_mean, read_toml
 from hydronet.transient.assemble import CAVITATION_MODELS, FRICTION_MODELS
 from hydronet.transient.event_kinds import element_ids, event_start, parse_event
@@ -579,8 +581,6 @@ def _check_against_network(r: _Reader, study: Study, data: dict) -> None:
     :func:`hydronet.optimise.problem.resolve_locations`'s check (before any simulation
     too); a valve event's link is the transient's (each evaluation then fails and is
     reported in failures.csv)."""
-    from hydronet.optimise.problem import load_network
-
     net = load_network(str(study.network), study.wave_speed)
     kinds = net.nodes["type"]
     kind, value = next(iter(study.locations.items()))
@@ -612,3 +612,16 @@ def _check_against_network(r: _Reader, study: Study, data: dict) -> None:
             for key, element, wanted in element_ids(e):
                 if wanted in ("reservoir", "junction"):
                     node_of(f"{where}events[{j}].{key}", element, wanted)
+
+
+_NETWORKS: dict = {}  # per-process cache of loaded networks: (path, wave speed) -> Network
+
+
+def load_network(path: str, wave_speed: float):
+    """The network at ``path``, loaded once per process (callers must not mutate it)."""
+    key = (path, wave_speed)
+    if key not in _NETWORKS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _NETWORKS[key] = load(path, wave_speed=wave_speed)
+    return _NETWORKS[key]

@@ -16,8 +16,8 @@ reference surrogates from scikit-learn:
 * ``MLP`` - scikit-learn's MLPRegressor, one tanh hidden layer of 16, L-BFGS, L2 penalty.
 
 The paper's BP network and its L-TIWOA-initialised variant live in
-``hydronet.optimise.bpnet`` (and are importable from here too: ``surrogate.BPNetwork``,
-``surrogate.LTIWOABPNetwork``); cross-validation and metrics in
+``hydronet.optimise.bpnet`` (which builds on this module, never the other way round);
+cross-validation and metrics in
 ``hydronet.optimise.crossval``.
 """
 
@@ -207,12 +207,3 @@ class MLP(Surrogate):
     def _predict(self, Xn):
         return self.model.predict(Xn)
 
-
-def __getattr__(name: str):
-    """``BPNetwork`` and ``LTIWOABPNetwork`` from ``bpnet``, imported on first use (bpnet
-    builds on this module, so a plain import here would be circular)."""
-    if name in ("BPNetwork", "LTIWOABPNetwork"):
-        from hydronet.optimise import bpnet
-
-        return getattr(bpnet, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

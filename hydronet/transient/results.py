@@ -127,7 +127,7 @@ class Results:
         ``folder``, whole or not at all.
 
         Everything is written to a temporary folder beside ``folder``
-        (:func:`hydronet.report.folders.staged_folder`) that takes its name only when
+        (:func:`hydronet.output_folders.staged_folder`) that takes its name only when
         complete, replacing an earlier result there; a failure or an interruption leaves
         the earlier state. Tables without a column (no link recorded, no pump, no pilot
         valve, no cavity model, no surge device) are not written. ``also(tmp)`` may write
@@ -136,7 +136,7 @@ class Results:
         "settings", "stats"}``. File-system faults raise
         :class:`~hydronet.errors.OutputError` naming the path and the cause.
         """
-        from hydronet.report.folders import staged_folder
+        from hydronet.output_folders import staged_folder
 
         if fmt not in ("parquet", "csv"):
             raise InputError(f"Results.save: fmt must be 'parquet' or 'csv', got {fmt!r}")

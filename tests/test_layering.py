@@ -1,0 +1,93 @@
+"""The package's layers import only the layers above them (docs/design.md), and its
+modules form no import cycle.
+
+Order: the base modules (errors, units, compile_cache, output_folders, calibrate) serve
+all; then
+elements, network, steady, transient, frequency, optimise, report, cli. Every import is
+read from the source (module level and inside functions), so a deferred import cannot
+hide an upward edge.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import networkx as nx
+
+PACKAGE = Path(__file__).resolve().parents[1] / "hydronet"
+BASE = {"errors", "units", "compile_cache", "output_folders", "calibrate", "__init__"}
+LAYERS = ["elements", "network", "steady", "transient", "frequency", "optimise", "report",
+          "cli"]
+# Upward edges still to be removed (tracked in the element-protocol issue): the study
+# driver draws its figures itself instead of handing its tables to the caller.
+KNOWN_UPWARD = {
+    ("hydronet.optimise.driver", "hydronet.report"),
+    ("hydronet.optimise.driver", "hydronet.report.optimise_plots"),
+}
+# The frequency view uses the element laws and the network, not the transient's internals;
+# still to be removed: it assembles the transient model to reuse its coefficients.
+KNOWN_FREQUENCY_ON_TRANSIENT = {
+    ("hydronet.frequency.admittance", "hydronet.transient"),
+    ("hydronet.frequency.admittance", "hydronet.transient.kernels"),
+    ("hydronet.frequency.admittance", "hydronet.transient.assemble"),
+    ("hydronet.frequency.admittance", "hydronet.transient.grid"),
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _layer(module: str) -> int | None:
+    """Index of a hydronet module's layer; None for the base modules and the package."""
+    parts = module.split(".")
+    if len(parts) == 1 or parts[1] in BASE:
+        return None
+    return LAYERS.index(parts[1])
+
+
+def _imports() -> nx.DiGraph:
+    graph = nx.DiGraph()
+    modules = {_module_name(p) for p in PACKAGE.rglob("*.py")}
+    for path in PACKAGE.rglob("*.py"):
+        source = _module_name(path)
+        graph.add_node(source)
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            for name in names:
+                if name in modules and name != source and name.startswith("hydronet."):
+                    graph.add_edge(source, name, top=node.col_offset == 0)
+    return graph
+
+
+def test_no_module_imports_a_layer_below_it():
+    upward = set()
+    for source, target in _imports().edges:
+        src, dst = _layer(source), _layer(target)
+        if src is not None and dst is not None and dst > src:
+            upward.add((source, target))
+    assert upward <= KNOWN_UPWARD, sorted(upward - KNOWN_UPWARD)
+    # the known exceptions still exist (remove them here once they are gone)
+    assert upward >= KNOWN_UPWARD, sorted(KNOWN_UPWARD - upward)
+
+
+def test_the_frequency_view_does_not_import_the_transient():
+    edges = {(s, d) for s, d in _imports().edges
+             if s.startswith("hydronet.frequency") and d.startswith("hydronet.transient")}
+    assert edges == KNOWN_FREQUENCY_ON_TRANSIENT, sorted(edges ^ KNOWN_FREQUENCY_ON_TRANSIENT)
+
+
+def test_no_import_cycle_between_modules():
+    """No cycle among module-level imports, nor any through a deferred import, except a
+    package's own ``__init__`` re-exporting its modules."""
+    graph = _imports()
+    edges = [(s, t) for s, t in graph.edges
+             if not (t.startswith(s + ".") or s.startswith(t + "."))]
+    cycles = list(nx.simple_cycles(nx.DiGraph(edges)))
+    assert not cycles, cycles[:3]
