@@ -448,12 +448,7 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
         print(s["dt_reason"])
     print(f"run: {s['n_steps']} steps x {s['n_points']} points in {s['wall_s']:.2f} s "
           f"({s['point_steps_per_s']:.3g} point-steps/s)")
-    worst = env["pressure_max"].idxmax()
-    low = env["pressure_min"].idxmin()
-    print(f"max pressure {env.at[worst, 'pressure_max']:.1f} m at node {worst} "
-          f"(t = {env.at[worst, 't_pressure_max']:.3f} s); min pressure "
-          f"{env.at[low, 'pressure_min']:.1f} m at node {low} "
-          f"(t = {env.at[low, 't_pressure_min']:.3f} s)")
+    print(_extremes_line(net, sim.steady_state.head, env))
     if getattr(sim, "cavitation", None):
         cavitating = res.cavitating()
         if cavitating:
@@ -467,6 +462,26 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool) -> int:
     saved = sorted(p.name for p in out.iterdir())
     print(f"wrote {out}/ ({', '.join(saved)})")
     return 0
+
+
+def _extremes_line(net, initial_head, env) -> str:
+    """The largest rise and the largest drop of pressure from its initial value over the
+    junctions (reservoirs and tanks, whose heads the run holds or integrates slowly,
+    excluded), with where and when, and the extreme pressures reached."""
+    junctions = env.index.intersection(net.nodes.index[net.nodes["type"] == "junction"])
+    if not len(junctions):
+        return "no junctions: no pressure extremes to report"
+    env = env.loc[junctions]
+    h0 = initial_head.reindex(junctions)
+    rise = env["head_max"] - h0
+    drop = h0 - env["head_min"]
+    up, down = rise.idxmax(), drop.idxmax()
+    return (f"largest rise +{rise[up]:.1f} m at node {up} (t = "
+            f"{env.at[up, 't_head_max']:.3f} s, to {env.at[up, 'pressure_max']:.1f} m); "
+            f"largest drop -{drop[down]:.1f} m at node {down} (t = "
+            f"{env.at[down, 't_head_min']:.3f} s, to {env.at[down, 'pressure_min']:.1f} m); "
+            f"pressure {env['pressure_min'].min():.1f} … {env['pressure_max'].max():.1f} m "
+            f"over the junctions")
 
 
 GROUPED_ASSUMPTIONS = 3  # more estimates of one quantity than this print as one line

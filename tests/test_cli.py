@@ -168,3 +168,24 @@ def test_many_estimates_of_one_quantity_print_as_one_line():
     lines = _assumption_lines(items)
     assert lines == ["7 elements (A, B, C, D, E, F, G): friction factor = 0.01 … 0.03 "
                      "(at 0.3 m/s)", "335: inertia = 12.5 kg·m²"]
+
+
+def test_summary_reports_rise_and_drop_at_junctions_only():
+    """The summary's extremes are the largest rise and drop from the initial head, at
+    junctions: a reservoir's high steady pressure is not 'the worst node'."""
+    import pandas as pd
+
+    from hydronet.cli import _extremes_line
+
+    class Net:
+        nodes = pd.DataFrame({"type": ["reservoir", "junction", "junction"]},
+                             index=["R", "J1", "J2"])
+
+    env = pd.DataFrame({"head_max": [500.0, 130.0, 101.0], "head_min": [500.0, 99.0, 60.0],
+                        "pressure_max": [500.0, 30.0, 41.0], "pressure_min": [500.0, -1.0, 0.0],
+                        "t_head_max": [0.0, 2.5, 1.0], "t_head_min": [0.0, 1.0, 3.5]},
+                       index=["R", "J1", "J2"])
+    line = _extremes_line(Net, pd.Series({"R": 500.0, "J1": 100.0, "J2": 100.0}), env)
+    assert line.startswith("largest rise +30.0 m at node J1 (t = 2.500 s, to 30.0 m); "
+                           "largest drop -40.0 m at node J2 (t = 3.500 s, to 0.0 m)")
+    assert "R" not in line.split(";")[0] and "500" not in line

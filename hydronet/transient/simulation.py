@@ -583,6 +583,11 @@ class Transient:
                                 final=final, law=law, exponent=exponent))
         return self
 
+    @property
+    def steady_state(self) -> SteadyState:
+        """The initial steady state of the run (given, or solved once on first use)."""
+        return self._state()
+
     def _state(self) -> SteadyState:
         """The steady state (given, or solved once on first use)."""
         if self._steady is None:
