@@ -188,4 +188,5 @@ def test_summary_reports_rise_and_drop_at_junctions_only():
     line = _extremes_line(Net, pd.Series({"R": 500.0, "J1": 100.0, "J2": 100.0}), env)
     assert line.startswith("largest rise +30.0 m at node J1 (t = 2.500 s, to 30.0 m); "
                            "largest drop -40.0 m at node J2 (t = 3.500 s, to 0.0 m)")
-    assert "R" not in line.split(";")[0] and "500" not in line
+    assert "node R " not in line
+    assert "500" not in line
