@@ -189,4 +189,4 @@ def test_summary_reports_rise_and_drop_at_junctions_only():
     assert line.startswith("largest rise +30.0 m at node J1 (t = 2.500 s, to 30.0 m); "
                            "largest drop -40.0 m at node J2 (t = 3.500 s, to 0.0 m)")
     assert "node R " not in line
-    assert "500" not in line
+    assert line.endswith("pressure -1.0 … 41.0 m over the junctions")  # not R's 500 m
