@@ -1,5 +1,5 @@
 """The MOC grid: segments, wave-speed adjustment and the automatic time step
-(DESIGN.md: N = max(1, round(L/(a·dt))), a' = L/(N·dt))."""
+(docs/design.md: N = max(1, round(L/(a·dt))), a' = L/(N·dt))."""
 
 import numpy as np
 import pandas as pd

@@ -1,4 +1,4 @@
-"""The component catalogue: one TOML card per catalogued product (DESIGN.md).
+"""The component catalogue: one TOML card per catalogued product (docs/design.md).
 
 A card names its ``model`` (see :mod:`hydronet.elements.valve_family` for the models and
 their keys), its parameters in SI with the unit in the key, its curves, and a ``source``
