@@ -25,7 +25,7 @@ def test_surge_writes_results_and_figures(tmp_path, capsys):
     assert saved["stats"]["n_steps"] == 1500
     head = pd.read_parquet(out / "head.parquet")
     assert head["J1"].max() > head["J1"].iloc[0] + 10.0
-    assert "max pressure" in capsys.readouterr().out
+    assert "largest rise" in capsys.readouterr().out
 
 
 def test_info(tmp_path, capsys):

@@ -85,14 +85,15 @@ def test_leave_one_out_of_the_mean_predictor_is_exact():
     assert list(table["model"].unique()) == ["mean"]
 
 
-def test_bp_classes_importable_from_the_surrogate_module():
-    """The study runner names them ``hydronet.optimise.surrogate:BPNetwork`` etc."""
-    import importlib
+def test_bp_classes_resolve_by_their_study_names():
+    """A study names them ``bp`` and ``ltiwoa-bp`` (``hydronet.optimise.plugins``); they
+    live in ``bpnet``, which builds on ``surrogate`` (no import cycle: the surrogate module
+    no longer re-exports them, see tests/test_layering.py)."""
+    from hydronet.optimise import plugins
 
-    module = importlib.import_module("hydronet.optimise.surrogate")
-    assert module.BPNetwork is BPNetwork and module.LTIWOABPNetwork is LTIWOABPNetwork
-    with pytest.raises(AttributeError):
-        module.NoSuchModel  # noqa: B018
+    assert plugins._resolve("bp", plugins.SURROGATES, "surrogate", "test") is BPNetwork
+    assert plugins._resolve("ltiwoa-bp", plugins.SURROGATES, "surrogate",
+                            "test") is LTIWOABPNetwork
 
 
 def test_scaler_maps_training_range_to_unit_interval_and_back():
