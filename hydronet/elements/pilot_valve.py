@@ -5,13 +5,27 @@ signs; each decision below is also written in the card ``pilot-fcv-dn50``):
 
 Flow paths (P1 inlet, P2 outlet, gauge pressures [Pa]):
 
-* main port, P1 -> Pm: curtain area A_m(x) = min(π·D_seat·x, π·D_seat²/4), coefficient Cd1;
+* main port, P1 -> Pm: area A_m(x), coefficient Cd1 (see "Port-area laws" below);
 * ``pilot_fcv`` only: the measuring orifice ("throttling element"), Pm -> P2, area A_t;
   the flow through it is fixed by Pm - P2, which the pilot holds: that is flow control.
   ``pilot_prv`` has no orifice: Pm = P2, and the pilot holds the outlet pressure;
 * feed restriction, P1 -> P3 (control chamber above the main diaphragm), diameter d_r;
-* pilot port, P3 -> P2: curtain area π·d0·(y_max - y), coefficient Cd2;
+* pilot port, P3 -> P2: area A_p(o) at the pilot opening o = y_max - y, coefficient Cd2;
 * sensing line, the pressure pipe (d = 10 mm), Pm -> P4 (pilot diaphragm chamber).
+
+Port-area laws (the paper's eq. 17 and 27 imply full curtains, π·D·x and π·d0·y; the card
+may say what the ports really are):
+
+* main port: the curtain A_m = min(π·D_seat·x, π·D_seat²/4) (default); with
+  ``main_port_width_m`` = w a cage or sleeve window, A_m = min(w·x, π·D_seat·x,
+  π·D_seat²/4); with the table ``[main_port_area]`` (``opening_m``, ``area_m2``, from
+  x = 0 with area 0) the area interpolated linearly in it (held beyond its last point);
+* pilot port: the curtain A_p = min(π·d0·o, π·d0²/4) (default); with
+  ``pilot_port_gain_m2_per_m`` = g a V-port or needle, A_p = min(g·o, π·d0²/4); with the
+  table ``[pilot_port_area]`` (``opening_m``, ``area_m2``) interpolated in it.
+
+A window at least as wide as the curtain (w >= π·D_seat) or a gain g >= π·d0 is the
+curtain itself, so a card can be put back on the paper's laws by overrides alone.
 
 Main moving assembly, opening x in [0, x_max] (paper eq. 14-23):
 
@@ -43,7 +57,12 @@ Euler with Newton's method on sub-steps of at most ``SUBSTEP`` inside each netwo
 the stops are hard (position clamped, velocity zeroed). The network sees the valve as an
 orifice of resistance k(x) for its main flow plus the side flows Q_feed (drawn at the
 inlet) and Q_pilot (delivered at the outlet), averaged over the sub-steps, so water is
-conserved exactly between the network and the chambers.
+conserved exactly between the network and the control chamber. The transient advances the
+valve at the heads of the step's end (it iterates valve and network within the step:
+``transient.kernels.pilot_recouple``). Left out: the sensing line's flow into the pilot
+chamber and the water the main diaphragm displaces below it are not drawn from the network
+(both nothing at rest; A4·ẏ and A2·ẋ reach a few per cent of the main flow only while the
+pilot or the main valve strokes fast).
 """
 
 from __future__ import annotations
@@ -64,7 +83,11 @@ CONTACT_STIFFNESS = 1.0e8  # 1/s²: a stop's stiffness per kg of moving mass (ω
 (MODEL, A1, A2, D_SEAT, X_MAX, X0, K1, M1, B1, F_ORING, F_COULOMB, F_STATIC, V_STRIBECK,
  STRIBECK_EXP, F_VISCOUS, V_SMOOTH, K_M1, CD1, K_JET, A_T, CD_T, D_R, CD_R, A3, D0,
  Y_MAX, Y0, K2, M2, B2, K_M2, CD2, A4, D_SENSE, CD_SENSE, V3_0, V4_0, BULK, RHO,
- N_PARAMS) = range(40)
+ MAIN_WIDTH, PILOT_GAIN, MAIN_TABLE_N, PILOT_TABLE_N, MAIN_TABLE) = range(44)
+# a port-area table: TABLE_POINTS openings [m] then TABLE_POINTS areas [m²]
+TABLE_POINTS = 16
+PILOT_TABLE = MAIN_TABLE + 2 * TABLE_POINTS
+N_PARAMS = PILOT_TABLE + 2 * TABLE_POINTS
 FCV, PRV = 0, 1
 X, V, Y, W, P3, P4 = range(6)
 N_STATE = 6
@@ -77,19 +100,44 @@ def _flow(c, dp, rho):
 
 
 @njit(cache=True)
+def _tabulated(opening, par, start, n):
+    """Area [m²] at ``opening`` [m], linear in the table at par[start:] of n points (held
+    beyond its last point)."""
+    areas = start + TABLE_POINTS
+    if opening >= par[start + n - 1]:
+        return par[areas + n - 1]
+    for i in range(1, n):
+        if opening < par[start + i]:
+            w = (opening - par[start + i - 1]) / (par[start + i] - par[start + i - 1])
+            return par[areas + i - 1] + w * (par[areas + i] - par[areas + i - 1])
+    return par[areas + n - 1]
+
+
+@njit(cache=True)
 def main_area(x, par):
-    """Curtain area of the main port [m²] at opening x [m]."""
+    """Flow area of the main port [m²] at opening x [m]: curtain, window or table (see the
+    module's port-area laws)."""
     if x <= 0.0:
         return 0.0
-    return min(math.pi * par[D_SEAT] * x, math.pi * par[D_SEAT] ** 2 / 4.0)
+    if par[MAIN_TABLE_N] > 0.0:
+        return _tabulated(x, par, MAIN_TABLE, int(par[MAIN_TABLE_N]))
+    curtain = min(math.pi * par[D_SEAT] * x, math.pi * par[D_SEAT] ** 2 / 4.0)
+    if par[MAIN_WIDTH] > 0.0:
+        return min(par[MAIN_WIDTH] * x, curtain)
+    return curtain
 
 
 @njit(cache=True)
 def pilot_area(y, par):
-    """Curtain area of the pilot port [m²] at closing travel y [m]."""
+    """Flow area of the pilot port [m²] at closing travel y [m] (opening y_max - y):
+    curtain, V-port/needle or table (see the module's port-area laws)."""
     opening = par[Y_MAX] - y
     if opening <= 0.0:
         return 0.0
+    if par[PILOT_TABLE_N] > 0.0:
+        return _tabulated(opening, par, PILOT_TABLE, int(par[PILOT_TABLE_N]))
+    if par[PILOT_GAIN] > 0.0:
+        return min(par[PILOT_GAIN] * opening, par[A3])
     return min(math.pi * par[D0] * opening, par[A3])
 
 
@@ -297,9 +345,10 @@ def preload_for_setpoint(params: dict, setpoint_pa: float) -> float:
     gauge pressure ``setpoint_pa`` [Pa] at rest, as a fitter sets it.
 
     At rest the pilot drains exactly what the feed restriction admits, and with the
-    control-chamber pressure about midway between inlet and outlet that takes a pilot
-    opening o = Cd_r·A_r / (Cd2·π·d0) (a fraction of a millimetre: pilots work close to
-    their seat). The static pilot balance at that travel y = y_max - o,
+    control-chamber pressure about midway between inlet and outlet that takes a pilot port
+    area A_p = Cd_r·A_r / Cd2, at the opening o the card's pilot port law gives (for the
+    curtain o = A_p / (π·d0), a fraction of a millimetre: pilots work close to their
+    seat). The static pilot balance at that travel y = y_max - o,
     P_set·A4 = K2·(y0 + y) + k_m2·y, gives y0 (the pressure on the pilot seat, (P3 - P2)·A3,
     is a few newtons against hundreds and is left out; the held pressure then sits a few
     kPa above the setting, and droops with flow by (K2 + k_m2)·Δy/A4)."""
@@ -307,11 +356,30 @@ def preload_for_setpoint(params: dict, setpoint_pa: float) -> float:
                         params["pilot_diaphragm_top_diameter_m"])
     feed = params["feed_discharge_coefficient"] * math.pi * \
         params["feed_restriction_diameter_m"] ** 2 / 4.0
-    opening = feed / (params["pilot_discharge_coefficient"] * math.pi
-                      * params["pilot_seat_diameter_m"])
+    opening = pilot_opening_for_area(feed / params["pilot_discharge_coefficient"], params)
     y = max(params["pilot_stroke_m"] - opening, 0.0)
     k2 = params["pilot_spring_stiffness_N_per_m"]
     return (setpoint_pa * a4 - params["pilot_diaphragm_rebound_N_per_m"] * y) / k2 - y
+
+
+def pilot_opening_for_area(area: float, params: dict) -> float:
+    """The pilot opening [m] at which the card's pilot port law gives ``area`` [m²] (the
+    stroke when the port cannot pass it)."""
+    stroke = params["pilot_stroke_m"]
+    if "pilot_port_area.opening_m" in params:
+        openings = np.asarray(params["pilot_port_area.opening_m"])
+        areas = np.asarray(params["pilot_port_area.area_m2"])
+        if area >= areas[-1]:
+            return stroke
+        first = int(np.argmax(areas > area))  # the first point past the area
+        a0, a1 = areas[first - 1], areas[first]
+        return float(openings[first - 1] + (area - a0) / (a1 - a0)
+                     * (openings[first] - openings[first - 1]))
+    seat = params["pilot_seat_diameter_m"]
+    if area >= math.pi * seat**2 / 4.0:
+        return stroke
+    gain = min(params.get("pilot_port_gain_m2_per_m", math.inf), math.pi * seat)
+    return min(area / gain, stroke)
 
 
 def diaphragm_area(outer: float, top: float, stem: float = 0.0) -> float:
@@ -361,6 +429,45 @@ CARD_KEYS = {
 }
 FCV_KEYS = {"orifice_diameter_m": (None, 1e-4, 2.0),
             "orifice_discharge_coefficient": (CD_T, 0.05, 1.0)}
+# Optional card keys: the port-area laws (absent: the curtains of the paper) -> (type,
+# minimum, maximum). A table is a TOML table [main_port_area] / [pilot_port_area] with
+# lists opening_m and area_m2 (and its own source).
+PORT_KEYS = {
+    "main_port_width_m": (float, 1e-4, 10.0),
+    "main_port_area.opening_m": (list, 0.0, 1.0),
+    "main_port_area.area_m2": (list, 0.0, 10.0),
+    "pilot_port_gain_m2_per_m": (float, 1e-8, 1.0),
+    "pilot_port_area.opening_m": (list, 0.0, 0.5),
+    "pilot_port_area.area_m2": (list, 0.0, 1.0),
+}
+PORT_TABLES = ("main_port_area", "pilot_port_area")
+
+
+def check_port_tables(params: dict, where: str) -> None:
+    """Refuse a port-area table that is incomplete, longer than TABLE_POINTS, not from
+    opening 0 with area 0, not strictly increasing in opening or falling in area
+    (``InputError`` naming ``where`` and the table)."""
+    from hydronet.errors import InputError
+
+    for table in PORT_TABLES:
+        opening = params.get(f"{table}.opening_m")
+        area = params.get(f"{table}.area_m2")
+        if opening is None and area is None:
+            continue
+        if opening is None or area is None:
+            raise InputError(f"{where}: table [{table}] needs both opening_m and area_m2")
+        if len(opening) != len(area) or len(opening) > TABLE_POINTS:
+            raise InputError(f"{where}: table [{table}]: opening_m and area_m2 must have the "
+                             f"same length, at most {TABLE_POINTS} points (got "
+                             f"{len(opening)} and {len(area)})")
+        if opening[0] != 0.0 or area[0] != 0.0:
+            raise InputError(f"{where}: table [{table}] must start at opening 0 with area 0 "
+                             f"(the port shut on its seat)")
+        if any(b <= a for a, b in zip(opening, opening[1:], strict=False)):
+            raise InputError(f"{where}: table [{table}]: opening_m must increase strictly")
+        if any(b < a for a, b in zip(area, area[1:], strict=False)) or area[-1] <= 0.0:
+            raise InputError(f"{where}: table [{table}]: area_m2 must not fall as the port "
+                             f"opens, and must open")
 
 
 def parameters(model: str, params: dict) -> np.ndarray:
@@ -381,6 +488,16 @@ def parameters(model: str, params: dict) -> np.ndarray:
     if model == "pilot_fcv":
         par[A_T] = math.pi * params["orifice_diameter_m"] ** 2 / 4.0
     par[RHO] = RHO_WATER
+    par[MAIN_WIDTH] = params.get("main_port_width_m", 0.0)
+    par[PILOT_GAIN] = params.get("pilot_port_gain_m2_per_m", 0.0)
+    for table, count, start in (("main_port_area", MAIN_TABLE_N, MAIN_TABLE),
+                                ("pilot_port_area", PILOT_TABLE_N, PILOT_TABLE)):
+        if f"{table}.opening_m" in params:
+            opening = params[f"{table}.opening_m"]
+            par[count] = len(opening)
+            par[start:start + len(opening)] = opening
+            par[start + TABLE_POINTS:start + TABLE_POINTS + len(opening)] = \
+                params[f"{table}.area_m2"]
     return par
 
 

@@ -120,6 +120,7 @@ def _pilot_schema() -> dict:
     from hydronet.elements import pilot_valve as pv
 
     keys = {k: (float, lo, hi, True) for k, (_, lo, hi) in pv.CARD_KEYS.items()}
+    keys |= {k: (kind, lo, hi, False) for k, (kind, lo, hi) in pv.PORT_KEYS.items()}
     fcv = {k: (float, lo, hi, True) for k, (_, lo, hi) in pv.FCV_KEYS.items()}
     return {"pilot_fcv": {**keys, **fcv}, "pilot_prv": dict(keys)}
 

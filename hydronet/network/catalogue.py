@@ -181,6 +181,10 @@ def _validate(card_id: str, model: str, params: dict, where: str) -> dict:
         if any(b > a for a, b in zip(k, k[1:], strict=False)) or min(k) <= 0.0:
             raise InputError(f"{where}: curve.loss_coefficient must be positive and fall as "
                              f"the valve opens")
+    if model in valve_family.PILOT_MODELS:
+        from hydronet.elements import pilot_valve
+
+        pilot_valve.check_port_tables(clean, where)
     if model == "globe" and clean["trim"] not in valve_family.TRIMS:
         raise InputError(f"{where}: key 'trim' = {clean['trim']!r}; expected one of "
                          f"{', '.join(valve_family.TRIMS)}")
