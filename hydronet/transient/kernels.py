@@ -14,8 +14,9 @@ One call of :func:`advance` runs a block of time steps entirely in compiled code
 
 Node kinds: 0 junction, 1 reservoir, 2 tank, 3 inactive (no open link).
 Device kinds: 0 valve, 1 pump, 2 check valve, 3 pilot-operated valve (its internal state
-is advanced first, from the heads of the previous step, then it is an orifice of the
-resulting resistance plus the side flows of its control circuit).
+is advanced over the step, then it is an orifice of the resulting resistance plus the side
+flows of its control circuit; the two are iterated to the step's end heads, see
+``pilot_recouple``).
 Surge devices (surge and one-way tanks, air vessels, air and relief valves;
 ``hydronet.elements.surge_devices``) take a flow out of their junction within the node
 solve. Unsteady friction and cavity models run in separate kernels (end of this module).
@@ -333,6 +334,77 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
     return True
 
 
+# The pilot valves are coupled with the network implicitly: advanced over a step at the
+# heads of its start and then used at its end, their side flows (feed, pilot drain) would
+# answer the port heads one step late; for the grid's highest frequencies a one-step lag
+# turns the side flows' positive conductance into a negative one (z = -1 at the Nyquist
+# frequency), and at dt <= 0.25 ms the regulating line's modes next to the Nyquist frequency
+# grew (tests/test_pilot_valve.py). So after the cluster solve the valve is advanced again
+# from the step's start at the new heads and the cluster solved again, until the heads the
+# valve saw and the heads it gave agree.
+PILOT_COUPLING_ITERATIONS = 8
+PILOT_COUPLING_TOL = 1.0e-9  # m of head between two passes
+
+
+@njit(cache=True)
+def pilot_in_cluster(c, d_type, c_doff, c_devs):
+    """Whether cluster c holds a pilot-operated valve."""
+    found = False
+    for j in range(c_doff[c], c_doff[c + 1]):
+        found = found or d_type[c_devs[j]] == PILOT
+    return found
+
+
+@njit(cache=True)
+def pilot_recouple(c, dt, d_type, d_pilot, d_nu, d_nd, d_k, pilot_par, pilot_z, pilot_z0,
+                   pilot_p, pilot_side, n_H, n_z, n_qx, c_noff, c_nodes, c_doff, c_devs,
+                   h_save, al_save, d_alpha):
+    """One pass of the implicit coupling of the pilot valves of cluster c with the network.
+
+    If the port pressures the cluster solve just found differ from those the valves were
+    advanced with (``pilot_p``) by more than PILOT_COUPLING_TOL, each valve is advanced
+    again over the step from its state at the step's start (``pilot_z0``) at the new
+    pressures, its resistance and side flows are replaced, and the cluster's heads and
+    speeds are put back to the step's start for the next solve. Returns True when nothing
+    had to be redone."""
+    converged = True
+    for jj in range(c_doff[c], c_doff[c + 1]):
+        d = c_devs[jj]
+        if d_type[d] != PILOT:
+            continue
+        j = d_pilot[d]
+        tol = pilot.pressure_of(PILOT_COUPLING_TOL, 0.0, pilot_par[j])
+        p1 = pilot.pressure_of(n_H[d_nu[d]], n_z[d_nu[d]], pilot_par[j])
+        p2 = pilot.pressure_of(n_H[d_nd[d]], n_z[d_nd[d]], pilot_par[j])
+        if abs(p1 - pilot_p[j, 0]) > tol or abs(p2 - pilot_p[j, 1]) > tol:
+            converged = False
+    if converged:
+        return True
+    for jj in range(c_doff[c], c_doff[c + 1]):
+        d = c_devs[jj]
+        if d_type[d] != PILOT:
+            continue
+        j = d_pilot[d]
+        iu = d_nu[d]
+        idn = d_nd[d]
+        p1 = pilot.pressure_of(n_H[iu], n_z[iu], pilot_par[j])
+        p2 = pilot.pressure_of(n_H[idn], n_z[idn], pilot_par[j])
+        pilot_z[j, :] = pilot_z0[j, :]
+        k, q_feed, q_pilot, _ = pilot.advance(pilot_z[j], p1, p2, pilot_par[j], dt)
+        n_qx[iu] += q_feed - pilot_side[j, 0]
+        n_qx[idn] -= q_pilot - pilot_side[j, 1]
+        pilot_side[j, 0] = q_feed
+        pilot_side[j, 1] = q_pilot
+        pilot_p[j, 0] = p1
+        pilot_p[j, 1] = p2
+        d_k[d] = k
+    for i in range(c_noff[c + 1] - c_noff[c]):
+        n_H[c_nodes[c_noff[c] + i]] = h_save[i]
+    for j in range(c_doff[c + 1] - c_doff[c]):
+        d_alpha[c_devs[c_doff[c] + j]] = al_save[j]
+    return False
+
+
 @njit(cache=True)
 def advance(step0, n_steps, dt,
             p_off, p_B, p_iB, p_R, p_nu, p_nd, p_CM, p_CP,
@@ -374,6 +446,8 @@ def advance(step0, n_steps, dt,
     al_save = np.zeros(c_size)
     sd_lo = np.zeros(c_size)
     sd_hi = np.zeros(c_size)
+    pilot_z0 = np.empty_like(pilot_z)  # each pilot valve's state at the start of the step
+    pilot_p = np.empty((pilot_z.shape[0], 2))  # the port pressures it was advanced with
     for step in range(step0, step0 + n_steps):
         t = (step + 1) * dt
         # time-dependent inputs
@@ -396,6 +470,9 @@ def advance(step0, n_steps, dt,
                 idn = d_nd[d]
                 p1 = pilot.pressure_of(n_H[iu], n_z[iu], pilot_par[j])
                 p2 = pilot.pressure_of(n_H[idn], n_z[idn], pilot_par[j])
+                pilot_z0[j, :] = pilot_z[j, :]
+                pilot_p[j, 0] = p1
+                pilot_p[j, 1] = p2
                 k, q_feed, q_pilot, _ = pilot.advance(pilot_z[j], p1, p2, pilot_par[j], dt)
                 d_k[d] = k
                 pilot_side[j, 0] = q_feed
@@ -460,7 +537,8 @@ def advance(step0, n_steps, dt,
             device_junctions(dt, n_cluster, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_out, sd_kind,
                              sd_node, sd_par, sd_st)
         for c in range(n_clusters):
-            if cmode == DVCM:  # a cluster may be solved again: keep its previous state
+            if cmode == DVCM or pilot_z.shape[0] > 0:  # a cluster may be solved again:
+                # keep its previous state
                 for i in range(c_noff[c + 1] - c_noff[c]):
                     h_save[i] = n_H[c_nodes[c_noff[c] + i]]
                 for j in range(c_doff[c + 1] - c_doff[c]):
@@ -471,6 +549,22 @@ def advance(step0, n_steps, dt,
                                d_kspeed, d_tab, wh, wb, d_ctime, d_cstart, d_kfull,
                                d_koff, n_qx, c_noff, c_nodes, c_doff, c_devs, a, x, f,
                                cmode, psi, nv, n_sd, sd_kind, sd_par, sd_st, sd_lo, sd_hi)
+            if ok and pilot_z.shape[0] > 0 and pilot_in_cluster(c, d_type, c_doff, c_devs):
+                for _it in range(PILOT_COUPLING_ITERATIONS):
+                    if pilot_recouple(c, dt, d_type, d_pilot, d_nu, d_nd, d_k, pilot_par,
+                                      pilot_z, pilot_z0, pilot_p, pilot_side, n_H, n_z,
+                                      n_qx, c_noff, c_nodes, c_doff, c_devs, h_save,
+                                      al_save, d_alpha):
+                        break
+                    ok = solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn,
+                                       n_Hres, n_area, n_out, d_type, d_lu, d_ld, d_k, d_cv,
+                                       d_cvs, d_Q, d_QR, d_HR, d_alpha, d_beta, d_tripped,
+                                       d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime,
+                                       d_cstart, d_kfull, d_koff, n_qx, c_noff, c_nodes,
+                                       c_doff, c_devs, a, x, f, cmode, psi, nv, n_sd,
+                                       sd_kind, sd_par, sd_st, sd_lo, sd_hi)
+                    if not ok:
+                        break
             if ok and cmode != NO_CAVITY:
                 for _pass in range(2 * (c_noff[c + 1] - c_noff[c]) + 2):
                     if cmode == DGCM or not cavity_cluster(
