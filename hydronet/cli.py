@@ -104,7 +104,9 @@ def _parser() -> argparse.ArgumentParser:
                           "where it is installed (poles, verdict, remedies)")
     stab.add_argument("network", help="EPANET .inp file (the valve carries a pilot card)")
     stab.add_argument("--valve", required=True, metavar="LINK", help="the valve's link id")
-    stab.add_argument("--fmax", type=float, default=40.0, help="highest frequency [Hz]")
+    stab.add_argument("--fmax", type=float, default=None,
+                      help="highest frequency [Hz] (default: every frequency the transient's "
+                      "grid carries, 1/(2·dt))")
     stab.add_argument("--friction", default="steady",
                       choices=["steady", "none", "laminar", "unsteady"])
     stab.add_argument("--remedies", action="store_true",
@@ -243,7 +245,7 @@ def _stability(args) -> int:
     from hydronet.frequency.stability import remedies
 
     net = hydronet.load(args.network)
-    if not args.fmax > 0.0:
+    if args.fmax is not None and not args.fmax > 0.0:
         raise hydronet.InputError(f"--fmax must be a positive number of Hz, got {args.fmax}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -1,21 +1,31 @@
 """Stability of a pilot-operated valve where it is installed (hydronet.frequency.stability):
 the linear prediction against the transient engine, and the same valve stable on a short
-test bench but unstable on the paper's regulating line."""
+test bench but unstable on the paper's regulating line (the paper's full-curtain ports);
+the card as shipped stable on the line for every friction smoothing speed."""
+
+import math
 
 import pytest
 
 import hydronet
 from hydronet.frequency.stability import remedies, stability
 from hydronet.transient.metrics import oscillation
+from hydronet.units import mpa_to_head
 
 from .conftest import bundled, write_inp
 
 # A design that is unstable on the regulating line: the card as first calibrated to the
-# paper's stable flows (the calibration that ignored stability, session 1).
+# paper's stable flows (the calibration that ignored stability, session 1), on the paper's
+# full-curtain ports (a window as wide as the curtain π·50 mm, a pilot gain of π·d0: the
+# card now ships a cage window and a V-port pilot, which the overrides put back).
 UNSTABLE_DESIGN = {"orifice_diameter_m": 0.03969, "pilot_seat_diameter_m": 0.00601,
                    "main_damping_N_s_per_m": 147.6, "feed_restriction_diameter_m": 0.00229,
                    "pilot_damping_N_s_per_m": 200.0, "pilot_mass_kg": 0.2,
-                   "control_chamber_volume_m3": 3.0e-4}
+                   "control_chamber_volume_m3": 3.0e-4,
+                   "main_port_width_m": math.pi * 0.050,
+                   "pilot_port_gain_m2_per_m": math.pi * 0.00601}
+VALVE_LOOP_FMAX = 40.0  # Hz: the valve's own loop mode (the search's default now covers
+# every frequency the grid carries, 500 Hz here; these tests are about the valve-loop mode)
 
 
 def _line(**overrides):
@@ -43,7 +53,7 @@ def test_predicted_oscillation_matches_the_transient_engine():
     rate within 15 % (the linear model is the tangent of the same nonlinear laws; the
     remaining difference is the MOC's 1 ms time step and the peak-fit)."""
     net = _line()
-    predicted = stability(net, "V_PILOT")
+    predicted = stability(net, "V_PILOT", fmax=VALVE_LOOP_FMAX)
     assert not predicted.stable
     # the argument principle, independent of the pole search, counts one conjugate pair
     assert predicted.unstable_count == 2
@@ -56,9 +66,9 @@ def test_predicted_oscillation_matches_the_transient_engine():
 
 def test_stable_on_its_test_bench_unstable_on_the_line(tmp_path):
     """The same valve at the same port pressures: on a bench that holds its port pressures
-    (5 cm connections to two reservoirs, as the paper's valve model assumes: its
-    simplification (1)) it is stable, damping ratio ≈ 0.1; on the regulating line, whose
-    23 m of DN50 pipe give the water column an inertance L/(gA) ≈ 1200 s²/m², it is not.
+    (5 cm connections to two reservoirs) it is stable, damping ratio ≈ 0.1; on the
+    regulating line, whose 22.6 m of DN50 pipe give the water column an inertance
+    L/(gA) ≈ 1170 s²/m², it is not.
     (Already 0.5 m connections make it unstable at 15 Hz: between about 4.5 and 17 Hz the
     valve's admittance has a negative real part, so any inertance whose resonance with the
     valve's apparent compliance falls in that band is driven.)"""
@@ -82,8 +92,8 @@ LINK  V_PILOT  pilot-fcv-dn50
     bench_net = hydronet.load(bench)
     bench_net.cards["V_PILOT"] = bench_net.cards["V_PILOT"].with_overrides(UNSTABLE_DESIGN,
                                                                            "test")
-    on_bench = stability(bench_net, "V_PILOT")
-    on_line = stability(line, "V_PILOT", steady_state=state)
+    on_bench = stability(bench_net, "V_PILOT", fmax=VALVE_LOOP_FMAX)
+    on_line = stability(line, "V_PILOT", steady_state=state, fmax=VALVE_LOOP_FMAX)
     assert on_bench.stable and not on_line.stable
     assert on_bench.unstable_count == 0 and on_line.unstable_count == 2
     assert on_bench.damping_ratio > 0.05
@@ -93,7 +103,8 @@ LINK  V_PILOT  pilot-fcv-dn50
 def test_remedies_name_a_stabilising_change():
     """The remedy table: a larger pilot seat (more pressure feedback on the pilot poppet)
     lowers the growth rate, as the linear analysis predicts and the designer can check."""
-    table = remedies(_line(), "V_PILOT", keys=("pilot_seat_diameter_m",), factor=1.6)
+    table = remedies(_line(), "V_PILOT", keys=("pilot_seat_diameter_m",), factor=1.6,
+                     fmax=VALVE_LOOP_FMAX)
     row = table.loc["pilot_seat_diameter_m"]
     assert row["growth_up"] < row["base"]
 
@@ -104,3 +115,23 @@ def test_stability_refuses_a_link_without_a_pilot_card():
         stability(net, "V_BALL")
     with pytest.raises(hydronet.InputError, match="nope"):
         stability(net, "nope")
+
+
+@pytest.mark.parametrize("mpa", [0.7, 1.6])
+def test_card_is_stable_on_its_line_for_every_friction_smoothing(mpa):
+    """The card as shipped (its window and V-port calibrated to the paper's figures under
+    this constraint, examples/reproduce_paper.py) is small-signal stable on the regulating
+    line at the inlet pressures 0.7 and 1.6 MPa whatever the friction smoothing speed ε
+    between 0.1 and 10 mm/s (the smoothed friction's slope at rest, a viscous damping of
+    (F_oring + F_stribeck)·2/(π·ε), is an artefact of the smoothing: the verdict must not
+    hang on it), over every frequency the grid carries (500 Hz at dt = 1 ms): no pole to
+    the right of -0.3 1/s, none counted in the right half-plane."""
+    net = hydronet.load(bundled("regulating_line.inp"))
+    net.wn.get_node("R_IN").head_timeseries.base_value = mpa_to_head(mpa)
+    state = hydronet.steady(net)
+    card = net.cards["V_PILOT"]
+    for eps in (1e-4, 1e-3, 1e-2):
+        net.cards["V_PILOT"] = card.with_overrides({"friction_smoothing_m_per_s": eps}, "t")
+        verdict = stability(net, "V_PILOT", steady_state=state)
+        assert verdict.stable and verdict.unstable_count == 0, (eps, verdict.verdict)
+        assert verdict.growth_rate < -0.3, (eps, verdict.verdict)

@@ -8,9 +8,12 @@ deviations obey (I + Z_n·Y_v)·h' = 0, so the closed-loop poles are the zeros o
     F(s) = det(I + Z_n(s)·Y_v(s))
 
 in the complex plane. They are found by Newton's method from a comb of starting points
-along the imaginary axis (every ``comb_hz``) on both sides of it, plus the valve's own
-poles; a root with a positive real part is an oscillation that grows as exp(σt) at the
-frequency ω/2π — a limit cycle once the nonlinearities bound it.
+along the imaginary axis (every ``comb_hz`` up to COMB_DENSE_HZ, where the valve's own
+modes are, then spaced by COMB_RATIO of the frequency)
+on both sides of it, plus the valve's own poles; a root with a positive real part is an
+oscillation that grows as exp(σt) at the frequency ω/2π — a limit cycle once the
+nonlinearities bound it. The argument principle counts the right-half-plane poles
+independently of the search, so a growing mode the comb misses still makes the verdict.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ GROWTH_RESOLUTION = 0.05  # 1/s: slower growth (doubling in more than 14 s) is n
 # pipes do (ky10's ~@RV-2 with the pilot PRV: 22 poles with growth between 0.001 and
 # 0.05 1/s under steady friction, none under laminar or unsteady friction).
 STEP_LIMIT = 60.0  # 1/s: largest Newton step in s, so a start does not jump to a far root
+COMB_DENSE_HZ = 50.0  # Hz: starts every comb_hz up to here,
+COMB_RATIO = 0.01  # then each 1 % above the last
 
 
 @dataclass(frozen=True)
@@ -80,8 +85,10 @@ def closed_loop_poles(valve_admittance: Callable[[complex], np.ndarray],
     charf = _characteristic(valve_admittance, port_impedance)
 
     wmax = 2.0 * np.pi * fmax
-    starts = [complex(sigma, w) for w in np.arange(0.5 * comb_hz, fmax, comb_hz) * 2 * np.pi
-              for sigma in (20.0, -5.0)]
+    freqs = list(np.arange(0.5 * comb_hz, min(fmax, COMB_DENSE_HZ), comb_hz))
+    while freqs and freqs[-1] * (1.0 + COMB_RATIO) < fmax:
+        freqs.append(max(freqs[-1] * (1.0 + COMB_RATIO), freqs[-1] + comb_hz))
+    starts = [complex(sigma, 2 * np.pi * f) for f in freqs for sigma in (20.0, -5.0)]
     starts += [complex(s) for s in extra_starts if 0.0 <= complex(s).imag <= wmax
                and complex(s).real > -10.0 * wmax]
     roots: list[complex] = []
@@ -191,14 +198,27 @@ REMEDY_KEYS = ("pilot_damping_N_s_per_m", "main_damping_N_s_per_m",
                "feed_restriction_diameter_m", "pilot_seat_diameter_m", "pilot_mass_kg")
 
 
-def stability(net, valve: str, steady_state=None, fmax: float = 40.0,
-              friction: str = "steady") -> Stability:
+def grid_nyquist(net, dt: float | None = None) -> float:
+    """The highest frequency [Hz] the transient's grid carries: 1/(2·dt), with dt the time
+    step given or the one ``hydronet.Transient`` would choose for ``net``
+    (``transient.grid.auto_dt``)."""
+    from hydronet.transient.grid import auto_dt
+
+    step = auto_dt(net.pipes["length"], net.pipes["wave_speed"]) if dt is None else dt
+    return 0.5 / float(step)
+
+
+def stability(net, valve: str, steady_state=None, fmax: float | None = None,
+              friction: str = "steady", dt: float | None = None) -> Stability:
     """Closed-loop stability of the pilot-operated valve ``valve`` where it is installed.
 
     The valve (a link with a ``pilot_fcv``/``pilot_prv`` card) is linearised about its
     equilibrium in ``steady_state`` (computed when not given); the network is seen from
     its two nodes without it (``NetworkAdmittance(..., without=[valve])``); the poles are
-    the zeros of det(I + Z_n·Y_v) with frequency up to ``fmax`` [Hz]."""
+    the zeros of det(I + Z_n·Y_v) with frequency up to ``fmax`` [Hz]. Without ``fmax``
+    the search covers every frequency the transient's grid carries (``grid_nyquist``:
+    1/(2·dt) for the time step ``dt`` given, or the one the transient would choose), so a
+    mode that a transient run could grow is not left out."""
     from hydronet.elements import pilot_valve
     from hydronet.elements.valve_family import PILOT_MODELS
     from hydronet.errors import InputError
@@ -211,7 +231,11 @@ def stability(net, valve: str, steady_state=None, fmax: float = 40.0,
     if card is None or card.model not in PILOT_MODELS:
         raise InputError(f"{net.name}: link {valve!r} carries no pilot-operated valve card "
                          f"(models {PILOT_MODELS})")
-    if fmax <= 0.0:
+    if dt is not None and not dt > 0.0:
+        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+    if fmax is None:
+        fmax = grid_nyquist(net, dt)
+    if not fmax > 0.0:
         raise InputError(f"fmax must be positive, got {fmax!r}")
     state = steady(net) if steady_state is None else steady_state
     row = net.valves.loc[valve]
@@ -237,9 +261,11 @@ def stability(net, valve: str, steady_state=None, fmax: float = 40.0,
     return verdict_of(poles, count)
 
 
-def remedies(net, valve: str, keys=REMEDY_KEYS, factor: float = 1.25, fmax: float = 40.0):
+def remedies(net, valve: str, keys=REMEDY_KEYS, factor: float = 1.25,
+             fmax: float | None = None):
     """What each card parameter does to the least-damped mode: the growth rate [1/s] with
-    the parameter scaled by ``factor`` (and by 1/factor), the valve re-balanced each time.
+    the parameter scaled by ``factor`` (and by 1/factor), the valve re-balanced each time
+    (``fmax`` as in :func:`stability`: by default every frequency the grid carries).
     A pandas DataFrame indexed by card key, columns ``growth_up``, ``growth_down`` and
     ``base``; the most stabilising change has the most negative growth."""
     import pandas as pd
