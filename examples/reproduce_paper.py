@@ -1,24 +1,42 @@
 """Reproduce the source paper's pilot-valve results on its regulating line.
 
-    python examples/reproduce_paper.py --out paper-out [--no-calibrate]
+    python examples/reproduce_paper.py --out paper-out [--no-calibrate] [--write-card]
 
-Writes ``paper-out/paper_reproduction.json`` and figures:
+Writes ``paper-out/paper_reproduction.json`` and figures (``flow_response.png``,
+``stable_flow.png``):
 
 * ``initial.stable_flow_t_per_h``: stable flow at system inlet pressures 0.7, 1.0, 1.3 and
   1.6 MPa for the initial design (paper: 29.65 -> 31.85 t/h; largest deviation 1.85 t/h,
   6.17 % of 30 t/h);
 * ``initial.response``: response time [ms], peak and stable flow [t/h] after the paper's
   input signal, the inlet-pressure step 0.7 -> 1.6 MPa (paper, Table 4: 226.8 ms,
-  38.35 t/h, 31.75 t/h);
+  38.35 t/h, 31.75 t/h), and ``initial.dt_convergence``: the same at dt = 1, 0.5 and
+  0.25 ms;
+* ``initial.small_signal_stability``: the closed-loop verdict at 0.7 and 1.6 MPa for each
+  friction smoothing speed (the smoothed friction's slope at rest is a viscous damping
+  that the smoothing speed alone sets), over every frequency the grid carries;
 * ``optimised.*``: the same for the paper's optimised design (K1 = 12.5 N/mm, main
-  diaphragm D = 97 mm, m = 3.8 kg, K2 = 4.2 N/mm; paper: largest deviation 1.11 t/h, 3.7 %);
-* ``calibration``: the unknown parameters fitted to the initial design, the targets and the
-  residuals.
+  diaphragm D = 97 mm, m = 3.8 kg, K2 = 4.2 N/mm; paper: largest deviation 1.11 t/h, 3.7 %,
+  stable 29.94 t/h), and ``optimised.explanation``;
+* ``calibration``: the two stages (static: the metering orifice and the pilot seat from the
+  two stable flows, root finding; dynamic: the other unknowns from the response time and
+  the peak, constrained to be small-signal stable with a margin and to settle), their
+  targets, residuals and whether they converged; with ``--no-calibrate`` the card's values
+  as shipped.
+
+Without ``--no-calibrate`` the calibration runs (about 100-150 evaluations of ~15 s each;
+every evaluation is cached in ``paper-out/calibration_cache.json``, so a rerun is fast);
+``--write-card`` writes the calibrated values into ``components/pilot-fcv-dn50.toml``.
 
 Definitions (hydronet.transient.metrics): the flow is the valve's inlet flow in t/h; the
-stable flow is its mean over the last 0.5 s of the run, or the steady flow of the coupled
-valve-network equilibrium; the peak is the largest flow after the step; the response time
-runs from the step until the flow enters and stays within ±5 % of its stable value.
+stable flow is the steady flow of the coupled valve-line equilibrium; after the step the
+stable value is the flow's mean over the last 0.5 s of the run, the peak is its largest
+value after the step, and the response time runs from the step until the flow enters and
+stays within ±5 % of its stable value. The step is the inlet reservoir's pressure rising
+from 0.7 to 1.6 MPa over 10 ms (the line's inlet-to-valve travel time; a jump within one
+time step would leave the MOC's answer depending on dt) at t = 0.2 s, 2 s run at dt = 1 ms,
+with a vapour-cavity model (DVCM): the line discharges to atmosphere 9.3 m past the valve,
+and the outlet falls to vapour pressure when the valve closes after the step.
 """
 
 from __future__ import annotations
@@ -26,18 +44,23 @@ from __future__ import annotations
 import argparse
 import importlib.resources
 import json
+import re
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 import hydronet
-from hydronet.calibrate import calibrate
+from hydronet.calibrate import calibrate, solve
 from hydronet.transient.metrics import step_response
 from hydronet.units import m3_per_s_to_t_per_h, mpa_to_head
 
 VALVE, INLET = "V_PILOT", "R_IN"
 PRESSURES_MPA = (0.7, 1.0, 1.3, 1.6)
 DESIGN_T_PER_H = 30.0
-T_STEP, T_AFTER, DT = 0.2, 1.8, 0.001
+T_STEP, RISE, DURATION, DT = 0.2, 0.01, 2.0, 0.001
+CAVITATION = "dvcm"
+CONVERGENCE_DTS = (0.001, 0.0005, 0.00025)
 PAPER = {
     "initial": {"stable_0.7": 29.65, "stable_1.6": 31.85, "largest_deviation": 1.85,
                 "accuracy_percent": 6.17, "response_time_ms": 226.8, "peak": 38.35,
@@ -47,28 +70,37 @@ PAPER = {
 }
 OPTIMISED = {"main_spring_stiffness_N_per_m": 12500.0, "main_diaphragm_diameter_m": 0.097,
              "main_mass_kg": 3.8, "pilot_spring_stiffness_N_per_m": 4200.0}
-UNKNOWNS = {  # not in the paper: fitted to its initial design
-    "orifice_diameter_m": (0.034, 0.046),
-    "pilot_seat_diameter_m": (0.004, 0.016),
-    "main_damping_N_s_per_m": (20.0, 5000.0),
-    "feed_restriction_diameter_m": (0.001, 0.004),
-    "pilot_damping_N_s_per_m": (50.0, 10000.0),
-    "pilot_mass_kg": (0.05, 0.5),
-    "control_chamber_volume_m3": (5e-5, 5e-4),
+# Stage 1, static: the metering orifice sets the flow held, the pilot seat (the area the
+# control-chamber pressure pushes the pilot open on) its droop with inlet pressure; the two
+# stable flows fix both (Table 1 gives neither).
+STATIC_UNKNOWNS = {"orifice_diameter_m": (0.025, 0.060),
+                   "pilot_seat_diameter_m": (0.002, 0.016)}
+STATIC_TARGETS = {"stable_0.7": (29.65, 0.02), "stable_1.6": (31.85, 0.02)}  # t/h
+# Stage 2, dynamic: the unknowns Table 1 does not give that shape the response (the static
+# stage is solved again for each candidate, since they move the static balance too).
+DYNAMIC_UNKNOWNS = {
+    "main_port_width_m": (0.05, 0.157, "log"),  # up to the curtain π·50 mm
+    "pilot_port_gain_m2_per_m": (0.001, 0.006, "log"),
+    "feed_restriction_diameter_m": (0.0015, 0.0045, "log"),
+    "pilot_damping_N_s_per_m": (5.0, 300.0, "log"),
+    "main_damping_N_s_per_m": (100.0, 20000.0, "log"),
+    "pilot_mass_kg": (0.03, 0.3, "log"),
+    "control_chamber_volume_m3": (5e-5, 5e-4, "log"),
 }
-TARGETS = {  # figure: (paper value, scale of the residual)
-    "stable_0.7": (29.65, 0.3), "stable_1.6": (31.85, 0.3),
-    "response_time_ms": (226.8, 20.0), "peak": (38.35, 0.5),
-    # the valve must come to rest after the step: the flow's peak-to-peak [t/h] over the
-    # last 0.3 s of the run (a hunting valve never meets the paper's figures)
-    "hunting": (0.0, 0.1),
-    # and be stable at rest (small-signal): the largest real part of the closed-loop poles
-    # (hydronet.stability) above -STABILITY_MARGIN [1/s], at the lowest and highest inlet
-    # pressure
-    "instability_0.7": (0.0, 0.05), "instability_1.6": (0.0, 0.05),
-}
-STABILITY_MARGIN = 0.5  # 1/s
+DYNAMIC_TARGETS = {"response_time_ms": (226.8, 4.5), "peak": (38.35, 0.77)}  # scale 2 %
+FRICTION_SMOOTHING = (1e-4, 1e-3, 1e-2)  # m/s: the smoothed friction's slope at rest
+STABILITY_MARGIN = 0.5  # 1/s: every closed-loop pole decays at least this fast
+# The calibration checks the poles up to CALIBRATION_FMAX (the valve's loop and the line's
+# first three modes, which the valve's parameters move); the result is checked again over
+# every frequency the grid carries (1/(2·DT) = 500 Hz), as evaluate_design reports.
+CALIBRATION_FMAX = 100.0  # Hz
+HUNTING_LIMIT = 0.1  # t/h: the flow's peak-to-peak over the last HUNTING_WINDOW of the run
 HUNTING_WINDOW = 0.3  # s
+CONSTRAINTS = {"instability": 0.0, "hunting": HUNTING_LIMIT}
+SCREEN_STEP = 0.15  # of an unknown's (log) box: the calibration's first trust radius
+SCREEN_THRESHOLD = 0.3  # target scales (0.6 % of the paper's figure)
+CALIBRATED_NOTE = "calibrated (examples/reproduce_paper.py, {stage} stage)"
+HELD_NOTE = "held: screened out by the calibration (an exploratory value)"
 
 
 def regulating_line(overrides: dict | None = None) -> hydronet.Network:
@@ -85,10 +117,24 @@ def _at_inlet(net: hydronet.Network, mpa: float) -> hydronet.Network:
     return net
 
 
+_EQUILIBRIA: dict = {}  # the last few (network, steady state) pairs, by overrides and MPa
+
+
 def equilibrium(overrides: dict, mpa: float):
-    """(network, steady state) of the coupled valve-line equilibrium at an inlet pressure."""
-    net = _at_inlet(regulating_line(overrides), mpa)
-    return net, hydronet.steady(net)
+    """(network, steady state) of the coupled valve-line equilibrium at an inlet pressure
+    (the last few are kept: the calibration's static stage has just solved the ones its
+    dynamic stage needs)."""
+    key = (_key(overrides), mpa)
+    if key not in _EQUILIBRIA:
+        net = _at_inlet(regulating_line(overrides), mpa)
+        _EQUILIBRIA[key] = (net, hydronet.steady(net))
+        while len(_EQUILIBRIA) > 8:
+            _EQUILIBRIA.pop(next(iter(_EQUILIBRIA)))
+    return _EQUILIBRIA[key]
+
+
+def _key(overrides: dict) -> str:
+    return repr(sorted((k, float(f"{v:.9g}")) for k, v in overrides.items()))
 
 
 def stable_flow(overrides: dict, mpa: float) -> float:
@@ -106,53 +152,237 @@ def _hunting(series) -> float:
     return float(tail.max() - tail.min())
 
 
-def response(overrides: dict, mpa_from: float = 0.7, mpa_to: float = 1.6):
-    """(StepResponse in t/h and s, flow series [t/h]) after the inlet-pressure step."""
-    net = _at_inlet(regulating_line(overrides), mpa_from)
-    sim = hydronet.Transient(net, dt=DT, duration=T_STEP + T_AFTER)
-    sim.head_schedule(INLET, [T_STEP, T_STEP], [mpa_to_head(mpa_from), mpa_to_head(mpa_to)])
+def response(overrides: dict, dt: float = DT, steady_state=None):
+    """(StepResponse in t/h and s, flow series [t/h], results) after the inlet step."""
+    net = _at_inlet(regulating_line(overrides), 0.7)
+    sim = hydronet.Transient(net, dt=dt, duration=DURATION, steady_state=steady_state,
+                             cavitation=CAVITATION)
+    sim.head_schedule(INLET, [T_STEP, T_STEP + RISE], [mpa_to_head(0.7), mpa_to_head(1.6)])
     res = sim.run()
     flow = res.flow[VALVE].map(m3_per_s_to_t_per_h)
     return step_response(flow, T_STEP), flow, res
 
 
-def figures(overrides: dict) -> dict:
-    """The calibration figures of a design (penalised where the valve cannot settle)."""
-    try:
-        ends = {p: equilibrium(overrides, p) for p in (0.7, 1.6)}
-        out = {f"stable_{p}": _flow(state) for p, (_, state) in ends.items()}
-        step, flow, _ = response(overrides)
-    except hydronet.HydronetError:
-        return {name: 1e3 for name in TARGETS}
-    for p, (net, state) in ends.items():
-        try:
-            growth = hydronet.stability(net, VALVE, steady_state=state).growth_rate
-        except hydronet.HydronetError:
-            growth = 10.0
-        out[f"instability_{p}"] = max(0.0, growth + STABILITY_MARGIN)
-    out.update(response_time_ms=step.response_time * 1000.0, peak=step.peak,
-               hunting=_hunting(flow))
+def growth_rates(overrides: dict, ends: dict, fmax: float | None = None) -> dict:
+    """Largest closed-loop growth rate [1/s] at each end pressure (keys of ``ends``:
+    MPa -> (network, steady state)) and friction smoothing speed, up to ``fmax`` [Hz]
+    (default: every frequency the example's grid carries)."""
+    out = {}
+    for mpa, (net, state) in ends.items():
+        card = net.cards[VALVE]
+        for eps in FRICTION_SMOOTHING:
+            net.cards[VALVE] = card.with_overrides({"friction_smoothing_m_per_s": eps},
+                                                   "reproduce_paper")
+            try:
+                s = hydronet.stability(net, VALVE, steady_state=state, dt=DT, fmax=fmax)
+                out[f"{mpa:.1f}MPa/{eps * 1000:g}mm_s"] = (s.growth_rate, s.frequency_hz,
+                                                          s.verdict)
+            finally:
+                net.cards[VALVE] = card
     return out
 
 
-def evaluate_design(overrides: dict) -> dict:
-    """Stable flows over the pressure range and the step response of a design."""
+# ------------------------------------------------------------------------ calibration
+def static_stage(overrides: dict, start: dict | None = None, cache: dict | None = None,
+                 jacobian=None):
+    """Stage 1: the metering orifice and pilot seat diameters that make the stable flows
+    at 0.7 and 1.6 MPa the paper's (hydronet.calibrate.solve, from ``start`` and, when
+    given, the Jacobian of a neighbouring solve). ``cache`` (a dict) keeps the evaluations
+    per set of other overrides."""
+    if cache is not None:
+        cache = cache.setdefault(_key(overrides), {})
+
+    def figures(params):
+        try:
+            return {f"stable_{p}": stable_flow(overrides | params, p) for p in (0.7, 1.6)}
+        except hydronet.HydronetError:  # no equilibrium: the valve shuts or hunts
+            return {f"stable_{p}": 0.0 for p in (0.7, 1.6)}
+
+    return solve(figures, STATIC_UNKNOWNS, STATIC_TARGETS, start=start, cache=cache,
+                 jacobian=jacobian)
+
+
+class DynamicStage:
+    """Stage 2's figures of a candidate (the dynamic unknowns): the static stage solved for
+    it, then the response after the step, the stability margins and the hunting. Failing
+    candidates get figures that break the constraints."""
+
+    def __init__(self, base: dict, static_start: dict, cache: dict, verbose: bool = False):
+        self.base, self.static_start, self.cache = base, dict(static_start), cache
+        self.verbose, self.jacobian = verbose, None
+
+    def __call__(self, params: dict) -> dict:
+        overrides = self.base | params
+        done = self.cache.setdefault("dynamic", {})
+        if _key(overrides) not in done:
+            done[_key(overrides)] = self._figures(overrides)
+        return done[_key(overrides)]
+
+    def _figures(self, overrides: dict) -> dict:
+        static = static_stage(overrides, self.static_start,
+                              self.cache.setdefault("static", {}), self.jacobian)
+        bad = {"response_time_ms": 2000.0, "peak": 100.0, "instability": 50.0,
+               "hunting": 50.0, **static.fitted, "static_success": False}
+        if not static.success:
+            return bad
+        self.static_start, self.jacobian = static.fitted, static.jacobian
+        overrides |= static.fitted
+        try:
+            ends = {p: equilibrium(overrides, p) for p in (0.7, 1.6)}
+            step, flow, _ = response(overrides, steady_state=ends[0.7][1])
+            rates = growth_rates(overrides, ends, fmax=CALIBRATION_FMAX)
+        except hydronet.HydronetError:
+            return bad
+        out = {"response_time_ms": step.response_time * 1000.0, "peak": step.peak,
+               "instability": max(r[0] for r in rates.values()) + STABILITY_MARGIN,
+               "hunting": _hunting(flow), **static.fitted, "static_success": True}
+        if self.verbose:
+            print("  ", " ".join(f"{k}={v:.4g}" for k, v in overrides.items()), "->",
+                  " ".join(f"{k}={out[k]:.4g}" for k in (*DYNAMIC_TARGETS, *CONSTRAINTS)),
+                  flush=True)
+        return out
+
+
+def screen(stage, start: dict) -> dict:
+    """One-at-a-time screening of the dynamic unknowns: each moved by SCREEN_STEP of its
+    (log) box from ``start`` (down when up has no equilibrium); its effect on each target
+    in units of the target's scale. Returns {unknown: {figure: effect}}, the start's
+    figures under "start"."""
+    from hydronet.calibrate import _Space  # the same box mapping as the calibration
+
+    space = _Space(DYNAMIC_UNKNOWNS)
+    u0 = space.unit(start)
+    figures = {}
+
+    def at(u):
+        return stage(space.params(u))
+
+    base = at(u0)
+    out = {"start": {k: base[k] for k in (*DYNAMIC_TARGETS, *CONSTRAINTS)}}
+    for j, name in enumerate(space.names):
+        for sign in (1.0, -1.0):
+            u = u0.copy()
+            u[j] = min(max(u[j] + sign * SCREEN_STEP, 0.0), 1.0)
+            figures = at(u)
+            if figures["static_success"]:
+                break
+        out[name] = {k: (figures[k] - base[k]) / DYNAMIC_TARGETS[k][1]
+                     for k in DYNAMIC_TARGETS}
+    return out
+
+
+def calibrate_card(cache_path: Path, evaluations: int) -> tuple[dict, dict]:
+    """Both stages from the card's values; returns (fitted overrides, the record).
+
+    The dynamic unknowns are screened first (``screen``); those whose step moves no
+    target by SCREEN_THRESHOLD of its scale are held at the card's values."""
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    card = regulating_line().cards[VALVE]
+    start = {k: card.params[k] for k in DYNAMIC_UNKNOWNS if k in card.params}
+    stage = DynamicStage({}, {k: card.params[k] for k in STATIC_UNKNOWNS}, cache,
+                         verbose=True)
+    try:
+        effects = screen(stage, start)
+        kept = [k for k in DYNAMIC_UNKNOWNS
+                if max(abs(v) for v in effects[k].values()) >= SCREEN_THRESHOLD]
+        held = {k: start[k] for k in DYNAMIC_UNKNOWNS if k not in kept}
+        stage.base = held
+        dyn = calibrate(stage, {k: DYNAMIC_UNKNOWNS[k] for k in kept}, DYNAMIC_TARGETS,
+                        start=start, max_evaluations=evaluations, constraints=CONSTRAINTS)
+    finally:
+        cache_path.write_text(json.dumps(cache))
+    fitted = held | dyn.fitted
+    static = static_stage(fitted, {k: dyn.figures[k] for k in STATIC_UNKNOWNS},
+                          cache.setdefault("static", {}))
+    cache_path.write_text(json.dumps(cache))
+    fitted |= static.fitted
+    record = {"static": static.as_dict() | {"unknowns": _bounds(STATIC_UNKNOWNS)},
+              "dynamic": dyn.as_dict() | {"unknowns": _bounds({k: DYNAMIC_UNKNOWNS[k]
+                                                               for k in kept}),
+                                          "held_at_card_values": held,
+                                          "screening_effect_in_target_scales": effects,
+                                          "screening_step": SCREEN_STEP,
+                                          "constraints": CONSTRAINTS,
+                                          "stability_margin_per_s": STABILITY_MARGIN,
+                                          "friction_smoothing_m_per_s":
+                                              list(FRICTION_SMOOTHING)},
+              "success": bool(static.success and dyn.success)}
+    return fitted, record
+
+
+def _bounds(unknowns: dict) -> dict:
+    return {k: list(v) for k, v in unknowns.items()}
+
+
+def write_card(fitted: dict, held=(), path: Path | None = None) -> Path:
+    """Write calibrated values into the card file (the lines ``key = value  # ...``); the
+    keys in ``held`` are marked as held by the screening."""
+    path = path or Path(str(importlib.resources.files("hydronet.components")
+                            / "pilot-fcv-dn50.toml"))
+    text = path.read_text()
+    for key, value in fitted.items():
+        stage = "static" if key in STATIC_UNKNOWNS else "dynamic"
+        note = HELD_NOTE if key in held else CALIBRATED_NOTE.format(stage=stage)
+        line = f"{key} = {value:.6g}"
+        line += " " * max(1, 40 - len(line)) + "# " + note
+        text, n = re.subn(rf"(?m)^{re.escape(key)}\s*=.*$", line, text)
+        if n != 1:
+            raise ValueError(f"{path}: key {key!r} appears {n} times")
+    path.write_text(text)
+    return path
+
+
+# ------------------------------------------------------------------------ evaluation
+def evaluate_design(overrides: dict) -> tuple[dict, object, object]:
+    """Stable flows over the pressure range, the step response (and its convergence with
+    dt) and the small-signal verdicts of a design."""
     ends = {p: equilibrium(overrides, p) for p in PRESSURES_MPA}
     flows = {f"{p:.1f}": _flow(state) for p, (_, state) in ends.items()}
     deviation = max(abs(q - DESIGN_T_PER_H) for q in flows.values())
-    step, series, res = response(overrides)
-    verdicts = {}
-    for p in (PRESSURES_MPA[0], PRESSURES_MPA[-1]):
-        net, state = ends[p]
-        s = hydronet.stability(net, VALVE, steady_state=state)
-        verdicts[f"{p:.1f}"] = dict(stable=s.stable, growth_rate_per_s=s.growth_rate,
-                                    frequency_hz=s.frequency_hz, verdict=s.verdict)
+    step, series, res = response(overrides, steady_state=ends[0.7][1])
+    convergence = {}
+    for dt in CONVERGENCE_DTS:
+        s = step if dt == DT else response(overrides, dt=dt, steady_state=ends[0.7][1])[0]
+        convergence[f"{dt * 1000:g}ms"] = {"response_time_ms": s.response_time * 1000.0,
+                                           "peak_t_per_h": s.peak}
+    rates = growth_rates(overrides, {p: ends[p] for p in (0.7, 1.6)})
+    verdicts = {k: {"stable": v[0] < 0.0, "growth_rate_per_s": v[0], "frequency_hz": v[1],
+                    "verdict": v[2]} for k, v in rates.items()}
+    outlet = res.head["J6"]
     return dict(stable_flow_t_per_h=flows, largest_deviation_t_per_h=deviation,
                 accuracy_percent=100.0 * deviation / DESIGN_T_PER_H,
                 response=dict(response_time_ms=step.response_time * 1000.0,
                               peak_t_per_h=step.peak, stable_t_per_h=step.stable,
-                              hunting_peak_to_peak_t_per_h=_hunting(series)),
-                small_signal_stability=verdicts), series, res
+                              hunting_peak_to_peak_t_per_h=_hunting(series),
+                              lowest_outlet_head_m=float(outlet.min())),
+                dt_convergence=convergence,
+                small_signal_stability=verdicts,
+                opening_mm={f"{p:.1f}": 1000.0 * float(state.pilots[VALVE][0])
+                            for p, (_, state) in ends.items()},
+                pilot_opening_mm={
+                    f"{p:.1f}": 1000.0 * float(net.cards[VALVE].params["pilot_stroke_m"]
+                                               - state.pilots[VALVE][2])
+                    for p, (net, state) in ends.items()}), series, res
+
+
+def explain_optimised(initial: dict, optimised: dict) -> str:
+    """Why the paper's optimised design does what the model says (from the two designs'
+    figures)."""
+    q0, q1 = initial["stable_flow_t_per_h"], optimised["stable_flow_t_per_h"]
+    return (
+        "The flow a pilot-operated FCV holds is set by the pilot's force balance, "
+        "ΔP_orifice·A4 = K2·(y0 + y) + k_m2·y + (P3 − P2)·A3, not by the main valve: the "
+        "main spring K1, the main diaphragm D and the spool mass m only move the main "
+        "valve's opening and the control-chamber pressure P3 at which that balance is "
+        "met. The optimised design's stiffer pilot spring (K2 4.0 -> 4.2 N/mm) raises the "
+        "held orifice drop by about 5 %, so the held flow by about 2.5 % at every "
+        f"pressure (here {q0['0.7']:.2f} -> {q1['0.7']:.2f} t/h at 0.7 MPa and "
+        f"{q0['1.6']:.2f} -> {q1['1.6']:.2f} t/h at 1.6 MPa); the droop from 0.7 to 1.6 "
+        f"MPa stays {q1['1.6'] - q1['0.7']:.2f} t/h against {q0['1.6'] - q0['0.7']:.2f} "
+        "(the pilot seat, which sets it, is unchanged). Shifting the whole characteristic "
+        "up moves it away from 30 t/h, since the initial design already sits at or above "
+        "it; the paper's 3.7 % would need the characteristic to straddle 30 t/h with "
+        "less droop, which none of its four design variables gives in this model.")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -160,29 +390,37 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default="paper-out")
     parser.add_argument("--no-calibrate", action="store_true",
                         help="use the card's values as they are")
-    parser.add_argument("--evaluations", type=int, default=150)
+    parser.add_argument("--evaluations", type=int, default=150,
+                        help="largest number of dynamic-stage evaluations")
+    parser.add_argument("--write-card", action="store_true",
+                        help="write the calibrated values into the card file")
     args = parser.parse_args(argv)
-    warnings.simplefilter("ignore")
+    warnings.filterwarnings("ignore", message="Changing the headloss formula")  # wntr
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     report: dict = {"paper": PAPER}
     fitted: dict = {}
+    card = regulating_line().cards[VALVE]
     if not args.no_calibrate:
-        card = regulating_line().cards[VALVE]
-        start = {k: card.params[k] for k in UNKNOWNS}
-        cal = calibrate(figures, UNKNOWNS, TARGETS, start=start,
-                        max_evaluations=args.evaluations, method="nelder-mead")
-        fitted = cal.fitted
-        report["calibration"] = cal.as_dict() | {"unknowns": {k: list(v) for k, v in
-                                                              UNKNOWNS.items()}}
-        print("calibration:", json.dumps(cal.as_dict(), indent=1))
+        fitted, record = calibrate_card(out / "calibration_cache.json", args.evaluations)
+        report["calibration"] = record
+        print("calibration:", json.dumps(record, indent=1, default=float))
+        if args.write_card:
+            print("wrote", write_card(fitted, record["dynamic"]["held_at_card_values"]))
+    else:
+        report["calibration"] = {
+            "ran": False, "note": "the card's values as shipped (calibrated by this script; "
+                                  "see docs/pilot-valve.md)",
+            "values": {k: card.params[k] for k in (*STATIC_UNKNOWNS, *DYNAMIC_UNKNOWNS)}}
     initial, s_initial, _ = evaluate_design(fitted)
     optimised, s_optimised, _ = evaluate_design(fitted | OPTIMISED)
+    optimised["explanation"] = explain_optimised(initial, optimised)
     report["initial"], report["optimised"] = initial, optimised
     report["definitions"] = __doc__.split("Definitions")[1].strip()
-    (out / "paper_reproduction.json").write_text(json.dumps(report, indent=2))
+    (out / "paper_reproduction.json").write_text(json.dumps(report, indent=2, default=float))
     _figures(out, s_initial, s_optimised, initial, optimised)
-    print(json.dumps({k: report[k] for k in ("initial", "optimised")}, indent=1))
+    print(json.dumps({k: report[k] for k in ("initial", "optimised")}, indent=1,
+                     default=float))
     print(f"wrote {out}/paper_reproduction.json, {out}/flow_response.png, "
           f"{out}/stable_flow.png")
 
@@ -196,7 +434,10 @@ def _figures(out: Path, s_initial, s_optimised, initial: dict, optimised: dict) 
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot((s_initial.index - T_STEP) * 1000, s_initial, label="initial design")
     ax.plot((s_optimised.index - T_STEP) * 1000, s_optimised, label="optimised design")
+    stable = initial["response"]["stable_t_per_h"]
+    ax.axhspan(0.95 * stable, 1.05 * stable, color="C0", alpha=0.12, label="±5 % band")
     ax.axhline(DESIGN_T_PER_H, color="grey", ls="--", lw=0.8, label="design 30 t/h")
+    ax.set_xlim(-50, 1000)
     ax.set_xlabel("time after the inlet step 0.7 -> 1.6 MPa [ms]")
     ax.set_ylabel("valve flow [t/h]")
     ax.legend()
@@ -220,4 +461,5 @@ def _figures(out: Path, s_initial, s_optimised, initial: dict, optimised: dict) 
 
 
 if __name__ == "__main__":
+    np.seterr(all="ignore")
     main()

@@ -4,14 +4,17 @@ analysis, confirmed by the transient engine, and the remedy the analysis suggest
     python examples/stability_study.py --out stability-out
 
 The valve is the paper's DN50 flow-control valve with the card values first calibrated to
-the paper's stable flows (``DESIGN`` below: stability was not part of that calibration).
+the paper's stable flows on the paper's full-curtain ports (``DESIGN`` below: stability was
+not part of that calibration; the card as shipped has a cage window and a V-port pilot and
+is stable on the line, which the report also gives).
 
-1. On a test bench that holds its port pressures (5 cm connections to two reservoirs, the
-   paper's own assumption) it is stable.
-2. Installed on the paper's regulating line (23 m of DN50 pipe, cut-off and ball valves) it
-   is not: between about 4.5 and 17 Hz the valve's admittance has a negative real part (it
-   feeds energy into the flow), and the water column's inertance resonates with the valve's
-   apparent compliance inside that band. ``hydronet.stability`` finds the growing pole.
+1. On a test bench that holds its port pressures (5 cm connections to two reservoirs) it is
+   stable.
+2. Installed on the paper's regulating line (22.6 m of DN50 pipe, cut-off and ball valves)
+   it is not: between about 4.5 and 17 Hz the valve's admittance has a negative real part
+   (it feeds energy into the flow), and the water column's inertance resonates with the
+   valve's apparent compliance inside that band. ``hydronet.stability`` finds the growing
+   pole (searching every frequency the transient's grid carries).
 3. The transient engine, started at rest with a 1 cm inlet blip, grows an oscillation at the
    predicted frequency and rate, which the stops and friction bound into a limit cycle.
 4. ``hydronet.frequency.stability.remedies`` ranks card changes by what they do to the
@@ -44,7 +47,9 @@ VALVE = "V_PILOT"
 DESIGN = {"orifice_diameter_m": 0.03969, "pilot_seat_diameter_m": 0.00601,
           "main_damping_N_s_per_m": 147.6, "feed_restriction_diameter_m": 0.00229,
           "pilot_damping_N_s_per_m": 200.0, "pilot_mass_kg": 0.2,
-          "control_chamber_volume_m3": 3.0e-4}
+          "control_chamber_volume_m3": 3.0e-4,
+          # the paper's curtains: a window as wide as π·50 mm, a pilot gain of π·d0
+          "main_port_width_m": np.pi * 0.050, "pilot_port_gain_m2_per_m": np.pi * 0.00601}
 REMEDY_FACTOR = 1.6
 MAX_CHANGES = 3
 
@@ -105,7 +110,7 @@ def valve_admittance(net, state, freqs):
 
 
 def run(out: Path) -> dict:
-    warnings.simplefilter("ignore")
+    warnings.filterwarnings("ignore", message="Changing the headloss formula")  # wntr
     out.mkdir(parents=True, exist_ok=True)
     net = line(DESIGN)
     state = hydronet.steady(net)
@@ -114,6 +119,7 @@ def run(out: Path) -> dict:
         report["on_bench"] = hydronet.stability(bench(net, state, Path(tmp)), VALVE).verdict
     installed = hydronet.stability(net, VALVE, steady_state=state)
     report["on_line"] = installed.verdict
+    report["card_as_shipped_on_line"] = hydronet.stability(line({}), VALVE).verdict
     q_before, growth, freq = moc_growth(net)
     report["transient_engine"] = {
         "growth_rate_per_s": growth, "frequency_hz": freq,

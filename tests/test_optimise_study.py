@@ -217,9 +217,13 @@ def test_scenario_friction_and_cavitation_reach_the_transient(tmp_path):
     below it; the evaluation key differs from the plain one."""
     from hydronet.elements.cavity import vapour_gauge_head
 
-    text = STUDY.replace('duration_s = 0.4', 'duration_s = 0.4\ncavitation = "dvcm"', 1)
+    # a 40 m step (not the study's 20 m): the card's calibrated window and V-port pilot
+    # close more gently than its first calibration did, and after 20 m the plain run
+    # stays just above vapour (-9.96 m)
+    bigger = STUDY.replace("delta_m = 20.0", "delta_m = 40.0")
+    text = bigger.replace('duration_s = 0.4', 'duration_s = 0.4\ncavitation = "dvcm"', 1)
     study = load_study(write_study(tmp_path, text))
-    plain = load_study(write_study(tmp_path, STUDY, name="plain.toml"))
+    plain = load_study(write_study(tmp_path, bigger, name="plain.toml"))
     d = {"K1_N_per_mm": 12.0, "K2_N_per_mm": 4.0}
     spec = problem.spec(study, "VA", d, study.scenarios[1])
     assert spec["scenario"]["cavitation"] == "dvcm"
@@ -227,7 +231,7 @@ def test_scenario_friction_and_cavitation_reach_the_transient(tmp_path):
     result = problem.simulate(spec)
     assert result["min_pressure_head_m"] >= vapour_gauge_head(20.0) - 1e-6
     without = problem.simulate(problem.spec(plain, "VA", d, plain.scenarios[1]))
-    assert without["min_pressure_head_m"] < vapour_gauge_head(20.0) - 1.0  # measured -13.4 m
+    assert without["min_pressure_head_m"] < vapour_gauge_head(20.0) - 1.0  # measured -24.9 m
 
 
 def test_settling_of_analytic_signals():

@@ -24,7 +24,10 @@ def _par(**overrides):
 
 def test_equilibrium_satisfies_the_hand_written_force_balance():
     """At the static equilibrium (inlet 0.65 MPa, outlet 0.05 MPa) every force and flow
-    balances, written out here from the card's numbers (not with the model's code)."""
+    balances, written out here from the card's numbers (not with the model's code). The
+    card's ports are a window (A = w·x, up to the curtain and the bore) and a V-port pilot
+    (A = g·opening, up to the seat bore): the areas below were the paper's curtains until
+    the card took those laws."""
     p = CARD.params
     p1, p2 = 0.65e6, 0.05e6
     z = pv.equilibrium(p1, p2, _par())
@@ -38,7 +41,7 @@ def test_equilibrium_satisfies_the_hand_written_force_balance():
     d4, t4 = p["pilot_diaphragm_diameter_m"], p["pilot_diaphragm_top_diameter_m"]
     a4 = math.pi * (d4**2 + d4 * t4 + t4**2) / 12  # paper eq. 25
     a3 = math.pi * p["pilot_seat_diameter_m"] ** 2 / 4
-    area = min(math.pi * p["seat_diameter_m"] * x, a1)
+    area = min(p["main_port_width_m"] * x, math.pi * p["seat_diameter_m"] * x, a1)
     c_main = p["main_discharge_coefficient"] * area
     c_orif = p["orifice_discharge_coefficient"] * math.pi * p["orifice_diameter_m"] ** 2 / 4
     q1 = math.sqrt(2 * (p1 - p2) / rho / (1 / c_main**2 + 1 / c_orif**2))
@@ -58,7 +61,7 @@ def test_equilibrium_satisfies_the_hand_written_force_balance():
     c_feed = p["feed_discharge_coefficient"] * math.pi * p["feed_restriction_diameter_m"] ** 2 / 4
     q_feed = c_feed * math.sqrt(2 * (p1 - p3) / rho)
     q_pilot = p["pilot_discharge_coefficient"] * min(
-        math.pi * p["pilot_seat_diameter_m"] * (p["pilot_stroke_m"] - y), a3) \
+        p["pilot_port_gain_m2_per_m"] * (p["pilot_stroke_m"] - y), a3) \
         * math.sqrt(2 * (p3 - p2) / rho)
     assert q_feed == pytest.approx(q_pilot, rel=1e-3)  # (orifice laws smoothed below 100 Pa)
 
@@ -90,17 +93,55 @@ def _stable(mpa, **overrides):
     return m3_per_s_to_t_per_h(hydronet.steady(net).flow["V_PILOT"])
 
 
-def test_holds_flow_across_the_pressure_range():
-    """Stable flow at 0.7-1.6 MPa stays within 12 % of the 30 t/h design and rises with the
-    inlet pressure, as in the paper's Fig. 15, by less than a third of what a fixed opening
-    would pass (sqrt of the drop ratio). The paper's initial design reaches 6.17 %; the
-    card, calibrated to be stable at rest on this line too, reaches 10.4 % (the model's
-    trade between accuracy and stability: see examples/reproduce_paper.py)."""
+def test_holds_the_papers_flows_across_the_pressure_range():
+    """The paper's initial design (Fig. 15, conclusion (2)): stable flow 29.65 t/h at
+    0.7 MPa and 31.85 t/h at 1.6 MPa (largest deviation from 30 t/h 1.85 t/h, 6.17 %),
+    here within 0.3 t/h (the card's static calibration meets them to 0.02 t/h). The two
+    middle pressures, which the paper does not give, lie between and are reported
+    (measured 30.43 and 31.15 t/h); the rise is less than a third of what a fixed opening
+    would pass (sqrt of the drop ratio)."""
     flows = [_stable(p) for p in (0.7, 1.0, 1.3, 1.6)]
-    assert all(abs(q - 30.0) < 0.12 * 30.0 for q in flows), flows
+    print("stable flows at 0.7, 1.0, 1.3, 1.6 MPa [t/h]:", [round(q, 2) for q in flows])
+    assert abs(flows[0] - 29.65) < 0.3 and abs(flows[-1] - 31.85) < 0.3, flows
     assert np.all(np.diff(flows) > 0.0)
+    assert max(abs(q - 30.0) for q in flows) == pytest.approx(1.85, abs=0.3)
     fixed_opening_rise = math.sqrt(1.6 / 0.7) - 1.0  # outlet ~0.04 MPa: a lower bound
     assert flows[-1] / flows[0] - 1.0 < fixed_opening_rise / 3.0
+
+
+def _paper_step(dt):
+    """Valve flow [t/h] after the paper's input signal: inlet 0.7 -> 1.6 MPa at 0.2 s
+    (over 10 ms, the inlet-to-valve travel time), 2 s, vapour cavities (DVCM)."""
+    net = _line()
+    sim = hydronet.Transient(net, dt=dt, duration=2.0, cavitation="dvcm")
+    sim.head_schedule("R_IN", [0.2, 0.21], [mpa_to_head(0.7), mpa_to_head(1.6)])
+    return sim.run().flow["V_PILOT"].map(m3_per_s_to_t_per_h)
+
+
+def test_step_response_matches_the_paper_and_converges_with_dt():
+    """After the paper's 0.7 -> 1.6 MPa step (Table 4, initial design: response time
+    226.8 ms, peak 38.35 t/h, stable 31.75 t/h) the card responds within 20 % of the
+    response time and 10 % of the peak (measured 226 ms, 40.3 t/h: the peak the stability
+    constraint leaves, docs/pilot-valve.md), settles (flow peak-to-peak over the last
+    0.3 s below 0.1 t/h) at the static equilibrium's flow; response time and peak at
+    dt = 1, 0.5 and 0.25 ms agree within 2 % (the line's pipes are whole multiples of
+    a·dt, so no wave speed is adjusted)."""
+    from hydronet.transient.metrics import step_response
+
+    figures = {}
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        flow = _paper_step(dt)
+        figures[dt] = step_response(flow, 0.2)
+        if dt == 1e-3:
+            tail = flow[flow.index >= 1.7]
+            assert np.ptp(tail) < 0.1
+            assert figures[dt].stable == pytest.approx(_stable(1.6), abs=0.05)
+    first = figures[1e-3]
+    assert abs(first.response_time - 0.2268) < 0.2 * 0.2268, first
+    assert abs(first.peak - 38.35) < 0.1 * 38.35, first
+    for fig in figures.values():
+        assert fig.response_time == pytest.approx(first.response_time, rel=0.02)
+        assert fig.peak == pytest.approx(first.peak, rel=0.02)
 
 
 def test_stiffer_pilot_spring_raises_the_setpoint():
@@ -110,14 +151,16 @@ def test_stiffer_pilot_spring_raises_the_setpoint():
 def test_smaller_needle_closes_the_valve_more_slowly():
     """After the inlet step the pilot shuts and the main valve closes as fast as the feed
     restriction (the needle) fills the control chamber, ẋ ≈ -Q_feed/A2: a needle of 0.7
-    times the diameter (half the area) slows the closing by more than 15 % (not by the
-    full half: the pilot does not shut completely)."""
+    times the diameter (half the area) slows the closing by more than 15 %. (The fastest
+    closing is looked for over 150 ms after the step, no longer 50 ms: the card's V-port
+    pilot works at about 7.7 mm of its 10 mm stroke and takes some 70 ms to close nearly
+    shut, the paper's curtain pilot worked a fraction of a millimetre from its seat.)"""
     def closing_speed(**overrides):
         net = _line(**overrides)
-        sim = hydronet.Transient(net, dt=0.0005, duration=0.15)
+        sim = hydronet.Transient(net, dt=0.0005, duration=0.2)
         sim.head_schedule("R_IN", [0.05, 0.05], [mpa_to_head(0.7), mpa_to_head(1.6)])
         v = sim.run().pilot["V_PILOT"]["opening_speed"]
-        return -v.loc[0.05:0.10].min()
+        return -v.loc[0.05:0.20].min()
     base = CARD.params["feed_restriction_diameter_m"]
     assert closing_speed(feed_restriction_diameter_m=0.7 * base) < 0.85 * closing_speed()
 
@@ -158,8 +201,44 @@ def test_at_rest_without_event_and_stable_over_dt():
         flow = sim.run().flow["V_PILOT"]
         assert np.isfinite(flow.to_numpy()).all()
         finals[dt] = flow[flow.index > 0.8].mean()
-    assert abs(finals[1e-3] - finals[5e-4]) < abs(finals[4e-3] - finals[5e-4]) + 1e-9
+    # (with a floor of 1e-5 of the flow: the card as calibrated to the paper's response
+    # comes to rest at the same flow at every dt, and the differences, ~7e-6 of the flow,
+    # are the residual ripple in the 0.2 s mean)
+    assert abs(finals[1e-3] - finals[5e-4]) < abs(finals[4e-3] - finals[5e-4]) \
+        + 1e-5 * finals[5e-4]
     assert abs(finals[5e-4] - finals[1e-4]) < 0.01 * finals[1e-4]
+
+
+def _oscillation(series, t0, t1):
+    """Largest step-to-step change of a series [its unit] in t0..t1: a mode near the
+    grid's Nyquist frequency alternates sign every step, so it shows here in full."""
+    part = series.loc[t0:t1].to_numpy()
+    return float(np.abs(np.diff(part)).max())
+
+
+@pytest.mark.parametrize("dt", [2e-4, 1e-4])
+def test_no_growth_at_fine_time_steps(dt):
+    """At dt = 0.2 and 0.1 ms the valve on its line neither grows an oscillation at rest
+    nor keeps one after the 0.7 -> 1.6 MPa step (10 ms rise), over 2 s. A bug: the valve
+    was advanced at the heads of a step's start, so its feed and pilot flows answered the
+    heads one step late; for the grid's highest frequencies that lag turns their positive
+    conductance into a negative one, and at dt <= 0.25 ms the line's modes next to the
+    Nyquist frequency grew (at rest the valve-inlet head alternated step to step by ~0.2 m
+    after 2 s, after the step the flow swung by ~15 t/h). Now the valve and the network
+    are iterated to the step's end heads (transient.kernels.pilot_recouple)."""
+    net = _line()
+    state = hydronet.steady(net)
+    res = hydronet.Transient(net, dt=dt, duration=2.0, steady_state=state).run()
+    head, q = res.head["J5"], res.flow["V_PILOT"]
+    assert _oscillation(head, 1.5, 2.0) <= max(_oscillation(head, 0.1, 0.6), 1e-4)
+    assert (q - q.iloc[0]).abs().max() < 1e-4 * q.iloc[0]
+    sim = hydronet.Transient(net, dt=dt, duration=2.0, steady_state=state,
+                             cavitation="dvcm")
+    sim.head_schedule("R_IN", [0.2, 0.21], [mpa_to_head(0.7), mpa_to_head(1.6)])
+    flow = sim.run().flow["V_PILOT"].map(m3_per_s_to_t_per_h)
+    late, earlier = flow.loc[1.7:2.0], flow.loc[1.2:1.5]
+    assert np.ptp(late) <= np.ptp(earlier) + 1e-3  # dying out, not growing
+    assert np.ptp(late) < 0.1  # t/h: settled
 
 
 def test_pilot_state_recorded_when_its_link_is_not():
@@ -169,3 +248,71 @@ def test_pilot_state_recorded_when_its_link_is_not():
     res = sim.run()
     assert res.flow.empty
     assert res.pilot["V_PILOT"]["opening"].iloc[0] > 0.0
+
+
+# ------------------------------------------------------------------ port-area laws
+def _areas(par, x, y):
+    return pv.main_area(x, par), pv.pilot_area(y, par)
+
+
+def test_port_laws_default_to_the_papers_curtains():
+    """Without port keys the ports are the curtains of the paper's eq. 17 and 27
+    (π·D·x, π·d0·opening, each bounded by its bore); a window at least as wide as the
+    curtain, or a gain at least π·d0, is the curtain itself (so an override puts a card
+    back on the paper's laws)."""
+    p = CARD.params
+    plain = {k: v for k, v in p.items() if k not in pv.PORT_KEYS}
+    curtain = pv.parameters(CARD.model, plain)
+    d, d0, stroke = p["seat_diameter_m"], p["pilot_seat_diameter_m"], p["pilot_stroke_m"]
+    wide = CARD.with_overrides({"main_port_width_m": math.pi * d + 1e-9,
+                                "pilot_port_gain_m2_per_m": math.pi * d0 + 1e-9}, "test")
+    wide = pv.parameters(CARD.model, wide.params)
+    for x, y in ((1e-3, 9e-3), (4e-3, 6e-3), (0.015, 0.0)):
+        expected = (min(math.pi * d * x, math.pi * d**2 / 4),
+                    min(math.pi * d0 * (stroke - y), math.pi * d0**2 / 4))
+        assert _areas(curtain, x, y) == pytest.approx(expected, rel=1e-12)
+        assert _areas(wide, x, y) == pytest.approx(expected, rel=1e-12)
+    assert _areas(curtain, 0.0, stroke) == (0.0, 0.0)
+
+
+def test_window_and_v_port_laws():
+    """A window w: A = w·x up to the curtain and the bore; a V-port g: A = g·opening up to
+    the seat bore π·d0²/4."""
+    d, d0 = 0.05, 0.006
+    par = _par(main_port_width_m=0.08, pilot_port_gain_m2_per_m=0.002,
+               pilot_seat_diameter_m=d0)
+    assert pv.main_area(2e-3, par) == pytest.approx(0.08 * 2e-3, rel=1e-12)
+    assert pv.main_area(0.016, par) == pytest.approx(min(0.08 * 0.016, math.pi * d**2 / 4))
+    stroke = par[pv.Y_MAX]
+    assert pv.pilot_area(stroke - 3e-3, par) == pytest.approx(0.002 * 3e-3, rel=1e-12)
+    assert pv.pilot_area(0.0, par) == pytest.approx(min(0.002 * stroke, math.pi * d0**2 / 4))
+
+
+def test_tabulated_port_areas_interpolate_and_are_checked():
+    """A table [main_port_area] / [pilot_port_area] is interpolated linearly and held past
+    its last point (it takes precedence over a width or gain); incomplete or ill-formed
+    tables are refused naming the table."""
+    tables = {"main_port_area": {"opening_m": [0.0, 0.004, 0.016],
+                                 "area_m2": [0.0, 2e-4, 6e-4]},
+              "pilot_port_area": {"opening_m": [0.0, 0.002, 0.01],
+                                  "area_m2": [0.0, 1e-6, 9e-6]}}
+    par = pv.parameters(CARD.model, CARD.with_overrides(tables, "test").params)
+    assert pv.main_area(0.002, par) == pytest.approx(1e-4, rel=1e-12)
+    assert pv.main_area(0.010, par) == pytest.approx(4e-4, rel=1e-12)
+    assert pv.main_area(0.020, par) == pytest.approx(6e-4, rel=1e-12)
+    stroke = par[pv.Y_MAX]
+    assert pv.pilot_area(stroke - 0.006, par) == pytest.approx(5e-6, rel=1e-12)
+    assert pv.pilot_opening_for_area(5e-6, CARD.with_overrides(tables, "t").params) == \
+        pytest.approx(0.006, rel=1e-12)
+    for bad, message in (
+            ({"main_port_area": {"opening_m": [0.0, 0.01]}}, "needs both"),
+            ({"main_port_area": {"opening_m": [0.0, 0.01], "area_m2": [0.0, 1e-4, 2e-4]}},
+             "same length"),
+            ({"pilot_port_area": {"opening_m": [0.001, 0.01], "area_m2": [0.0, 1e-6]}},
+             "start at opening 0"),
+            ({"pilot_port_area": {"opening_m": [0.0, 0.01, 0.005],
+                                  "area_m2": [0.0, 1e-6, 2e-6]}}, "increase strictly"),
+            ({"main_port_area": {"opening_m": [0.0, 0.01, 0.02],
+                                 "area_m2": [0.0, 2e-4, 1e-4]}}, "must not fall")):
+        with pytest.raises(hydronet.InputError, match=message):
+            CARD.with_overrides(bad, "test")
