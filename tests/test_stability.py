@@ -135,3 +135,49 @@ def test_card_is_stable_on_its_line_for_every_friction_smoothing(mpa):
         verdict = stability(net, "V_PILOT", steady_state=state)
         assert verdict.stable and verdict.unstable_count == 0, (eps, verdict.verdict)
         assert verdict.growth_rate < -0.3, (eps, verdict.verdict)
+
+
+def test_argument_principle_count_survives_a_network_resonance(tmp_path):
+    """The valve of the first calibration on a bench of two 5 cm pipes, counted to 8 kHz:
+    the pipes' quarter-wave resonance (6.65 kHz) puts a barely damped pole of the network's
+    impedance next to the contour. A bug: the contour was traced keeping only the change of
+    arg F per step small, stepped over the steep region and counted -2 poles (impossible);
+    now each step keeps the change of log |F| small too, and the count is 0 (the bench is
+    stable there: its least-damped mode is the valve's own at 16 Hz)."""
+    import numpy as np
+
+    from hydronet.elements import pilot_valve as pv
+    from hydronet.frequency.admittance import NetworkAdmittance
+    from hydronet.frequency.stability import unstable_count
+    from hydronet.units import G
+
+    line = _line()
+    state = hydronet.steady(line)
+    path = write_inp(tmp_path, "bench", f"""
+[JUNCTIONS]
+J5  0  0
+J6  0  0
+[RESERVOIRS]
+R_IN   {state.head['J5'] + 0.001:.4f}
+R_OUT  {state.head['J6'] - 0.001:.4f}
+[PIPES]
+P_IN   R_IN  J5     0.05  50  0.05  0  Open
+P_OUT  J6    R_OUT  0.05  50  0.05  0  Open
+[VALVES]
+V_PILOT  J5  J6  50  FCV  8.33  0
+[TAGS]
+LINK  V_PILOT  pilot-fcv-dn50
+""")
+    bench = hydronet.load(path)
+    bench.cards["V_PILOT"] = bench.cards["V_PILOT"].with_overrides(UNSTABLE_DESIGN, "test")
+    rest_state = hydronet.steady(bench)
+    card = bench.cards["V_PILOT"]
+    par = pv.parameters(card.model, card.params)
+    p1 = pv.pressure_of(rest_state.head["J5"], 0.0, par)
+    p2 = pv.pressure_of(rest_state.head["J6"], 0.0, par)
+    model = pv.linearise(par, rest_state.pilots["V_PILOT"], p1, p2)
+    rest = NetworkAdmittance(bench, rest_state, without=["V_PILOT"])
+    count = unstable_count(lambda s: pv.port_admittance(model, s, par[pv.RHO] * G),
+                           lambda s: rest.impedance_matrix(["J5", "J6"], s), 8000.0,
+                           open_loop_poles=np.linalg.eigvals(model[0]))
+    assert count == 0

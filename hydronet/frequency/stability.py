@@ -128,14 +128,18 @@ def unstable_count(valve_admittance: Callable[[complex], np.ndarray],
 
 def _turn_along(f: Callable[[complex], complex], a: complex, b: complex,
                 max_turn: float = 0.5, min_fraction: float = 1e-9) -> float:
-    """Total change of arg f [rad] along the segment a -> b, with adaptive steps."""
+    """Total change of arg f [rad] along the segment a -> b, with adaptive steps: each step
+    changes log f by at most ``max_turn`` in modulus as well as in argument (near a pole or
+    zero of f, |f| changes fast: a step that kept only the argument small could pass one
+    whole turn round it unseen)."""
     t, h, turn = 0.0, 1.0 / 64.0, 0.0
     fa = f(a)
     while t < 1.0:
         h = min(h, 1.0 - t)
         fb = f(a + (t + h) * (b - a))
-        step = float(np.angle(fb / fa))
-        if abs(step) > max_turn and h > min_fraction:
+        ratio = fb / fa
+        step = float(np.angle(ratio))
+        if (abs(step) > max_turn or abs(np.log(abs(ratio))) > max_turn) and h > min_fraction:
             h *= 0.5
             continue
         turn += step
@@ -198,6 +202,11 @@ REMEDY_KEYS = ("pilot_damping_N_s_per_m", "main_damping_N_s_per_m",
                "feed_restriction_diameter_m", "pilot_seat_diameter_m", "pilot_mass_kg")
 
 
+NYQUIST_SHARE = 0.98  # the search's default top: this share of the grid's Nyquist frequency
+# (for a pipe of whole segments 1/(2·dt) is one of its own half-wave resonances; on it the
+# argument principle's contour would run through a pole of the network's impedance)
+
+
 def grid_nyquist(net, dt: float | None = None) -> float:
     """The highest frequency [Hz] the transient's grid carries: 1/(2·dt), with dt the time
     step given or the one ``hydronet.Transient`` would choose for ``net``
@@ -216,9 +225,9 @@ def stability(net, valve: str, steady_state=None, fmax: float | None = None,
     equilibrium in ``steady_state`` (computed when not given); the network is seen from
     its two nodes without it (``NetworkAdmittance(..., without=[valve])``); the poles are
     the zeros of det(I + Z_n·Y_v) with frequency up to ``fmax`` [Hz]. Without ``fmax``
-    the search covers every frequency the transient's grid carries (``grid_nyquist``:
-    1/(2·dt) for the time step ``dt`` given, or the one the transient would choose), so a
-    mode that a transient run could grow is not left out."""
+    the search covers the frequencies the transient's grid carries (NYQUIST_SHARE of
+    ``grid_nyquist``: 1/(2·dt) for the time step ``dt`` given, or the one the transient
+    would choose), so a mode that a transient run could grow is not left out."""
     from hydronet.elements import pilot_valve
     from hydronet.elements.valve_family import PILOT_MODELS
     from hydronet.errors import InputError
@@ -234,7 +243,7 @@ def stability(net, valve: str, steady_state=None, fmax: float | None = None,
     if dt is not None and not dt > 0.0:
         raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
     if fmax is None:
-        fmax = grid_nyquist(net, dt)
+        fmax = NYQUIST_SHARE * grid_nyquist(net, dt)
     if not fmax > 0.0:
         raise InputError(f"fmax must be positive, got {fmax!r}")
     state = steady(net) if steady_state is None else steady_state
