@@ -37,7 +37,7 @@ import numpy as np
 
 import hydronet
 from hydronet.elements import pilot_valve
-from hydronet.frequency.stability import remedies
+from hydronet.frequency.stability import NYQUIST_SHARE, grid_nyquist, remedies
 from hydronet.transient.metrics import oscillation
 from hydronet.units import G, m3_per_s_to_t_per_h
 
@@ -98,6 +98,13 @@ def moc_growth(net: hydronet.Network, duration: float = 3.0):
     return q, found.growth_rate, found.frequency_hz
 
 
+def envelope_rate(q, early=(0.5, 1.0), late=(2.0, 2.5)) -> float:
+    """Growth rate [1/s] of a flow series' oscillation from its peak-to-peak in two windows
+    [s] (for a mode that decays slowly: too few zero crossings for ``oscillation``)."""
+    a, b = np.ptp(q.loc[early[0]:early[1]]), np.ptp(q.loc[late[0]:late[1]])
+    return float(np.log(b / a) / (0.5 * (late[0] + late[1] - early[0] - early[1])))
+
+
 def valve_admittance(net, state, freqs):
     row = net.valves.loc[VALVE]
     card = net.cards[VALVE]
@@ -115,8 +122,10 @@ def run(out: Path) -> dict:
     net = line(DESIGN)
     state = hydronet.steady(net)
     report: dict = {"design": DESIGN}
-    with tempfile.TemporaryDirectory() as tmp:
-        report["on_bench"] = hydronet.stability(bench(net, state, Path(tmp)), VALVE).verdict
+    band = NYQUIST_SHARE * grid_nyquist(net)  # Hz: what the line's grid carries
+    with tempfile.TemporaryDirectory() as tmp:  # the bench over the same band
+        report["on_bench"] = hydronet.stability(bench(net, state, Path(tmp)), VALVE,
+                                                fmax=band).verdict
     installed = hydronet.stability(net, VALVE, steady_state=state)
     report["on_line"] = installed.verdict
     report["card_as_shipped_on_line"] = hydronet.stability(line({}), VALVE).verdict
@@ -141,8 +150,8 @@ def run(out: Path) -> dict:
             break
     fixed_net = line(fixed)
     report["remedy"] = {"changes": changes, "verdict": verdict.verdict}
-    q_after, growth_after, _ = moc_growth(fixed_net)
-    report["remedy"]["transient_growth_rate_per_s"] = growth_after
+    q_after, _, _ = moc_growth(fixed_net)
+    report["remedy"]["transient_growth_rate_per_s"] = envelope_rate(q_after)
     report["remedy"]["final_peak_to_peak_t_per_h"] = float(np.ptp(q_after.loc[2.0:]) * T_PER_H)
     (out / "stability.json").write_text(json.dumps(report, indent=2, default=float))
     _plot(out / "stability.png", net, state, installed, q_before, q_after, report)
