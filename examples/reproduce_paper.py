@@ -365,24 +365,64 @@ def evaluate_design(overrides: dict) -> tuple[dict, object, object]:
                     for p, (net, state) in ends.items()}), series, res
 
 
-def explain_optimised(initial: dict, optimised: dict) -> str:
-    """Why the paper's optimised design does what the model says (from the two designs'
-    figures)."""
+def one_at_a_time(fitted: dict) -> dict:
+    """Stable flow [t/h] at 0.7 and 1.6 MPa with each of the paper's four optimised values
+    alone (the others at the initial design)."""
+    out = {}
+    for key, value in OPTIMISED.items():
+        out[key] = {f"{p:.1f}": stable_flow(fitted | {key: value}, p) for p in (0.7, 1.6)}
+    return out
+
+
+def centring_pilot_spring(fitted: dict) -> dict:
+    """The pilot spring stiffness [N/m] (everything else the initial design's) whose stable
+    flows at 0.7 and 1.6 MPa straddle 30 t/h evenly, and those flows."""
+    def figures(params):
+        q = [stable_flow(fitted | params, p) for p in (0.7, 1.6)]
+        return {"mid": 0.5 * (q[0] + q[1]), "stable_0.7": q[0], "stable_1.6": q[1]}
+
+    found = solve(figures, {"pilot_spring_stiffness_N_per_m": (2000.0, 6000.0)},
+                  {"mid": (DESIGN_T_PER_H, 0.01)},
+                  start={"pilot_spring_stiffness_N_per_m": 4000.0})
+    return {"pilot_spring_stiffness_N_per_m": found.fitted["pilot_spring_stiffness_N_per_m"],
+            "stable_flow_t_per_h": {"0.7": found.figures["stable_0.7"],
+                                    "1.6": found.figures["stable_1.6"]},
+            "success": found.success}
+
+
+def explain_optimised(initial: dict, optimised: dict, alone: dict, centred: dict) -> str:
+    """Why the paper's optimised design does what the model says (from the figures)."""
     q0, q1 = initial["stable_flow_t_per_h"], optimised["stable_flow_t_per_h"]
+    shift = {k: v["1.6"] - q0["1.6"] for k, v in alone.items()}
+    k2 = "pilot_spring_stiffness_N_per_m"
+    others = max(abs(v) for k, v in shift.items() if k != k2)
     return (
         "The flow a pilot-operated FCV holds is set by the pilot's force balance, "
-        "ΔP_orifice·A4 = K2·(y0 + y) + k_m2·y + (P3 − P2)·A3, not by the main valve: the "
-        "main spring K1, the main diaphragm D and the spool mass m only move the main "
-        "valve's opening and the control-chamber pressure P3 at which that balance is "
-        "met. The optimised design's stiffer pilot spring (K2 4.0 -> 4.2 N/mm) raises the "
-        "held orifice drop by about 5 %, so the held flow by about 2.5 % at every "
-        f"pressure (here {q0['0.7']:.2f} -> {q1['0.7']:.2f} t/h at 0.7 MPa and "
-        f"{q0['1.6']:.2f} -> {q1['1.6']:.2f} t/h at 1.6 MPa); the droop from 0.7 to 1.6 "
-        f"MPa stays {q1['1.6'] - q1['0.7']:.2f} t/h against {q0['1.6'] - q0['0.7']:.2f} "
-        "(the pilot seat, which sets it, is unchanged). Shifting the whole characteristic "
-        "up moves it away from 30 t/h, since the initial design already sits at or above "
-        "it; the paper's 3.7 % would need the characteristic to straddle 30 t/h with "
-        "less droop, which none of its four design variables gives in this model.")
+        "ΔP_orifice·A4 = K2·(y0 + y) + k_m2·y + (P3 − P2)·A3: the metering orifice's drop "
+        "is held where the sensed force meets the pilot spring. The main spring K1, the "
+        "main diaphragm D and the spool mass m only move the main valve's opening and the "
+        "control-chamber pressure P3 at which that balance is met: alone, each moves the "
+        f"stable flow at 1.6 MPa by at most {others:.2f} t/h. The optimised design's "
+        "stiffer pilot spring (K2 4.0 -> 4.2 N/mm) raises the spring's share of the held "
+        f"drop by 5 %, and the flow by {shift[k2]:+.2f} t/h at 1.6 MPa; together the four "
+        "give "
+        f"{q0['0.7']:.2f} -> {q1['0.7']:.2f} t/h at 0.7 MPa and {q0['1.6']:.2f} -> "
+        f"{q1['1.6']:.2f} t/h at 1.6 MPa, with the droop nearly unchanged "
+        f"({q1['1.6'] - q1['0.7']:.2f} against {q0['1.6'] - q0['0.7']:.2f} t/h: the pilot "
+        "seat, which sets it, is not among the four). The whole characteristic moves up, "
+        f"away from 30 t/h: largest deviation {optimised['largest_deviation_t_per_h']:.2f} "
+        f"t/h ({optimised['accuracy_percent']:.1f} %), not the paper's 1.11 t/h (3.7 %). "
+        "The paper's Table 4 has the opposite trend (a stiffer pilot spring lowers its "
+        "stable flow: K2 5.72 and 6 N/mm give 24.2 and 24.0 t/h); in a flow controller "
+        "whose sensed drop closes the pilot against its spring (the only way round that "
+        "regulates: the other way the pilot would open the main valve further as the flow "
+        "rose), a stiffer spring holds a larger drop and so more flow. The paper's 1.11 t/h "
+        "is about half the droop: the characteristic centred on 30 t/h, which here a "
+        f"softer pilot spring gives, K2 = {centred['pilot_spring_stiffness_N_per_m'] / 1000:.2f}"
+        f" N/mm: {centred['stable_flow_t_per_h']['0.7']:.2f} -> "
+        f"{centred['stable_flow_t_per_h']['1.6']:.2f} t/h, a largest deviation of "
+        f"{max(abs(q - DESIGN_T_PER_H) for q in centred['stable_flow_t_per_h'].values()):.2f}"
+        " t/h.")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -414,7 +454,9 @@ def main(argv: list[str] | None = None) -> None:
             "values": {k: card.params[k] for k in (*STATIC_UNKNOWNS, *DYNAMIC_UNKNOWNS)}}
     initial, s_initial, _ = evaluate_design(fitted)
     optimised, s_optimised, _ = evaluate_design(fitted | OPTIMISED)
-    optimised["explanation"] = explain_optimised(initial, optimised)
+    optimised["each_change_alone_stable_flow_t_per_h"] = alone = one_at_a_time(fitted)
+    optimised["centring_pilot_spring"] = centred = centring_pilot_spring(fitted)
+    optimised["explanation"] = explain_optimised(initial, optimised, alone, centred)
     report["initial"], report["optimised"] = initial, optimised
     report["definitions"] = __doc__.split("Definitions")[1].strip()
     (out / "paper_reproduction.json").write_text(json.dumps(report, indent=2, default=float))
