@@ -92,7 +92,7 @@ FRICTION_SMOOTHING = (1e-4, 1e-3, 1e-2)  # m/s: the smoothed friction's slope at
 STABILITY_MARGIN = 0.5  # 1/s: every closed-loop pole decays at least this fast
 # The calibration checks the poles up to CALIBRATION_FMAX (the valve's loop and the line's
 # first three modes, which the valve's parameters move); the result is checked again over
-# every frequency the grid carries (1/(2·DT) = 500 Hz), as evaluate_design reports.
+# frequencies the grid carries (98 % of 1/(2·DT): 490 Hz), as evaluate_design reports.
 CALIBRATION_FMAX = 100.0  # Hz
 HUNTING_LIMIT = 0.1  # t/h: the flow's peak-to-peak over the last HUNTING_WINDOW of the run
 HUNTING_WINDOW = 0.3  # s

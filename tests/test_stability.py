@@ -25,7 +25,7 @@ UNSTABLE_DESIGN = {"orifice_diameter_m": 0.03969, "pilot_seat_diameter_m": 0.006
                    "main_port_width_m": math.pi * 0.050,
                    "pilot_port_gain_m2_per_m": math.pi * 0.00601}
 VALVE_LOOP_FMAX = 40.0  # Hz: the valve's own loop mode (the search's default now covers
-# every frequency the grid carries, 500 Hz here; these tests are about the valve-loop mode)
+# what the grid carries, 490 Hz here; these tests are about the valve-loop mode)
 
 
 def _line(**overrides):
@@ -124,7 +124,7 @@ def test_card_is_stable_on_its_line_for_every_friction_smoothing(mpa):
     line at the inlet pressures 0.7 and 1.6 MPa whatever the friction smoothing speed ε
     between 0.1 and 10 mm/s (the smoothed friction's slope at rest, a viscous damping of
     (F_oring + F_stribeck)·2/(π·ε), is an artefact of the smoothing: the verdict must not
-    hang on it), over every frequency the grid carries (500 Hz at dt = 1 ms): no pole to
+    hang on it), over the frequencies the grid carries (490 Hz at dt = 1 ms): no pole to
     the right of -0.3 1/s, none counted in the right half-plane."""
     net = hydronet.load(bundled("regulating_line.inp"))
     net.wn.get_node("R_IN").head_timeseries.base_value = mpa_to_head(mpa)
