@@ -24,8 +24,9 @@ Writes ``paper-out/paper_reproduction.json`` and figures (``flow_response.png``,
   targets, residuals and whether they converged; with ``--no-calibrate`` the card's values
   as shipped.
 
-Without ``--no-calibrate`` the calibration runs (about 100-150 evaluations of ~15 s each;
-every evaluation is cached in ``paper-out/calibration_cache.json``, so a rerun is fast);
+Without ``--no-calibrate`` the calibration runs (the screening and some 50 evaluations of
+5-10 s CPU each; every evaluation is cached in ``paper-out/calibration_cache.json``, so a
+rerun is fast);
 ``--write-card`` writes the calibrated values into ``components/pilot-fcv-dn50.toml``.
 
 Definitions (hydronet.transient.metrics): the flow is the valve's inlet flow in t/h; the
@@ -47,8 +48,6 @@ import json
 import re
 import warnings
 from pathlib import Path
-
-import numpy as np
 
 import hydronet
 from hydronet.calibrate import calibrate, solve
@@ -163,7 +162,7 @@ def response(overrides: dict, dt: float = DT, steady_state=None):
     return step_response(flow, T_STEP), flow, res
 
 
-def growth_rates(overrides: dict, ends: dict, fmax: float | None = None) -> dict:
+def growth_rates(ends: dict, fmax: float | None = None) -> dict:
     """Largest closed-loop growth rate [1/s] at each end pressure (keys of ``ends``:
     MPa -> (network, steady state)) and friction smoothing speed, up to ``fmax`` [Hz]
     (default: every frequency the example's grid carries)."""
@@ -230,7 +229,7 @@ class DynamicStage:
         try:
             ends = {p: equilibrium(overrides, p) for p in (0.7, 1.6)}
             step, flow, _ = response(overrides, steady_state=ends[0.7][1])
-            rates = growth_rates(overrides, ends, fmax=CALIBRATION_FMAX)
+            rates = growth_rates(ends, fmax=CALIBRATION_FMAX)
         except hydronet.HydronetError:
             return bad
         out = {"response_time_ms": step.response_time * 1000.0, "peak": step.peak,
@@ -345,7 +344,7 @@ def evaluate_design(overrides: dict) -> tuple[dict, object, object]:
         s = step if dt == DT else response(overrides, dt=dt, steady_state=ends[0.7][1])[0]
         convergence[f"{dt * 1000:g}ms"] = {"response_time_ms": s.response_time * 1000.0,
                                            "peak_t_per_h": s.peak}
-    rates = growth_rates(overrides, {p: ends[p] for p in (0.7, 1.6)})
+    rates = growth_rates({p: ends[p] for p in (0.7, 1.6)})
     verdicts = {k: {"stable": v[0] < 0.0, "growth_rate_per_s": v[0], "frequency_hz": v[1],
                     "verdict": v[2]} for k, v in rates.items()}
     outlet = res.head["J6"]
@@ -503,5 +502,4 @@ def _figures(out: Path, s_initial, s_optimised, initial: dict, optimised: dict) 
 
 
 if __name__ == "__main__":
-    np.seterr(all="ignore")
     main()
