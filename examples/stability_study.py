@@ -4,14 +4,17 @@ analysis, confirmed by the transient engine, and the remedy the analysis suggest
     python examples/stability_study.py --out stability-out
 
 The valve is the paper's DN50 flow-control valve with the card values first calibrated to
-the paper's stable flows (``DESIGN`` below: stability was not part of that calibration).
+the paper's stable flows on the paper's full-curtain ports (``DESIGN`` below: stability was
+not part of that calibration; the card as shipped has a cage window and a V-port pilot and
+is stable on the line, which the report also gives).
 
-1. On a test bench that holds its port pressures (5 cm connections to two reservoirs, the
-   paper's own assumption) it is stable.
-2. Installed on the paper's regulating line (23 m of DN50 pipe, cut-off and ball valves) it
-   is not: between about 4.5 and 17 Hz the valve's admittance has a negative real part (it
-   feeds energy into the flow), and the water column's inertance resonates with the valve's
-   apparent compliance inside that band. ``hydronet.stability`` finds the growing pole.
+1. On a test bench that holds its port pressures (5 cm connections to two reservoirs) it is
+   stable.
+2. Installed on the paper's regulating line (22.6 m of DN50 pipe, cut-off and ball valves)
+   it is not: between about 4.5 and 17 Hz the valve's admittance has a negative real part
+   (it feeds energy into the flow), and the water column's inertance resonates with the
+   valve's apparent compliance inside that band. ``hydronet.stability`` finds the growing
+   pole (searching every frequency the transient's grid carries).
 3. The transient engine, started at rest with a 1 cm inlet blip, grows an oscillation at the
    predicted frequency and rate, which the stops and friction bound into a limit cycle.
 4. ``hydronet.frequency.stability.remedies`` ranks card changes by what they do to the
@@ -34,7 +37,7 @@ import numpy as np
 
 import hydronet
 from hydronet.elements import pilot_valve
-from hydronet.frequency.stability import remedies
+from hydronet.frequency.stability import NYQUIST_SHARE, grid_nyquist, remedies
 from hydronet.transient.metrics import oscillation
 from hydronet.units import G, m3_per_s_to_t_per_h
 
@@ -44,7 +47,9 @@ VALVE = "V_PILOT"
 DESIGN = {"orifice_diameter_m": 0.03969, "pilot_seat_diameter_m": 0.00601,
           "main_damping_N_s_per_m": 147.6, "feed_restriction_diameter_m": 0.00229,
           "pilot_damping_N_s_per_m": 200.0, "pilot_mass_kg": 0.2,
-          "control_chamber_volume_m3": 3.0e-4}
+          "control_chamber_volume_m3": 3.0e-4,
+          # the paper's curtains: a window as wide as π·50 mm, a pilot gain of π·d0
+          "main_port_width_m": np.pi * 0.050, "pilot_port_gain_m2_per_m": np.pi * 0.00601}
 REMEDY_FACTOR = 1.6
 MAX_CHANGES = 3
 
@@ -93,6 +98,13 @@ def moc_growth(net: hydronet.Network, duration: float = 3.0):
     return q, found.growth_rate, found.frequency_hz
 
 
+def envelope_rate(q, early=(0.5, 1.0), late=(2.0, 2.5)) -> float:
+    """Growth rate [1/s] of a flow series' oscillation from its peak-to-peak in two windows
+    [s] (for a mode that decays slowly: too few zero crossings for ``oscillation``)."""
+    a, b = np.ptp(q.loc[early[0]:early[1]]), np.ptp(q.loc[late[0]:late[1]])
+    return float(np.log(b / a) / (0.5 * (late[0] + late[1] - early[0] - early[1])))
+
+
 def valve_admittance(net, state, freqs):
     row = net.valves.loc[VALVE]
     card = net.cards[VALVE]
@@ -105,15 +117,18 @@ def valve_admittance(net, state, freqs):
 
 
 def run(out: Path) -> dict:
-    warnings.simplefilter("ignore")
+    warnings.filterwarnings("ignore", message="Changing the headloss formula")  # wntr
     out.mkdir(parents=True, exist_ok=True)
     net = line(DESIGN)
     state = hydronet.steady(net)
     report: dict = {"design": DESIGN}
-    with tempfile.TemporaryDirectory() as tmp:
-        report["on_bench"] = hydronet.stability(bench(net, state, Path(tmp)), VALVE).verdict
+    band = NYQUIST_SHARE * grid_nyquist(net)  # Hz: what the line's grid carries
+    with tempfile.TemporaryDirectory() as tmp:  # the bench over the same band
+        report["on_bench"] = hydronet.stability(bench(net, state, Path(tmp)), VALVE,
+                                                fmax=band).verdict
     installed = hydronet.stability(net, VALVE, steady_state=state)
     report["on_line"] = installed.verdict
+    report["card_as_shipped_on_line"] = hydronet.stability(line({}), VALVE).verdict
     q_before, growth, freq = moc_growth(net)
     report["transient_engine"] = {
         "growth_rate_per_s": growth, "frequency_hz": freq,
@@ -135,8 +150,8 @@ def run(out: Path) -> dict:
             break
     fixed_net = line(fixed)
     report["remedy"] = {"changes": changes, "verdict": verdict.verdict}
-    q_after, growth_after, _ = moc_growth(fixed_net)
-    report["remedy"]["transient_growth_rate_per_s"] = growth_after
+    q_after, _, _ = moc_growth(fixed_net)
+    report["remedy"]["transient_growth_rate_per_s"] = envelope_rate(q_after)
     report["remedy"]["final_peak_to_peak_t_per_h"] = float(np.ptp(q_after.loc[2.0:]) * T_PER_H)
     (out / "stability.json").write_text(json.dumps(report, indent=2, default=float))
     _plot(out / "stability.png", net, state, installed, q_before, q_after, report)

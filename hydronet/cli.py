@@ -204,7 +204,12 @@ def _parser() -> argparse.ArgumentParser:
                           "where it is installed (poles, verdict, remedies)")
     stab.add_argument("network", help="EPANET .inp file (the valve carries a pilot card)")
     stab.add_argument("--valve", required=True, metavar="LINK", help="the valve's link id")
-    stab.add_argument("--fmax", type=float, default=40.0, help="highest frequency [Hz]")
+    stab.add_argument("--fmax", type=float, default=None,
+                      help="highest frequency [Hz] (default: every frequency the transient's "
+                      "grid carries, 1/(2·dt))")
+    stab.add_argument("--dt", type=float, default=None,
+                      help="the time step [s] of the runs the verdict is for (default: the "
+                           "automatic dt of the network)")
     stab.add_argument("--friction", default="steady",
                       choices=["steady", "none", "laminar", "unsteady"])
     stab.add_argument("--remedies", action="store_true",
@@ -394,20 +399,24 @@ def _spectrum(args) -> int:
 
 def _stability(args) -> int:
     import hydronet
-    from hydronet.frequency.stability import remedies
+    from hydronet.frequency.stability import NYQUIST_SHARE, grid_nyquist, remedies
 
     net = hydronet.load(args.network)
-    if not args.fmax > 0.0:
+    if args.fmax is not None and not args.fmax > 0.0:
         raise hydronet.InputError(f"--fmax must be a positive number of Hz, got {args.fmax}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        verdict = hydronet.stability(net, args.valve, fmax=args.fmax, friction=args.friction)
+        verdict = hydronet.stability(net, args.valve, fmax=args.fmax, friction=args.friction,
+                                     dt=args.dt)
         print(f"{net.name}, valve {args.valve}: {verdict.verdict}")
         for pole in verdict.poles[:6]:
             print(f"  pole {pole.real:10.3f} {pole.imag:+10.3f}j 1/s  "
                   f"({abs(pole.imag) / 6.283185307179586:.3f} Hz)")
         if args.remedies:
-            table = remedies(net, args.valve, fmax=args.fmax)
+            fmax = args.fmax
+            if fmax is None and args.dt is not None:
+                fmax = NYQUIST_SHARE * grid_nyquist(net, args.dt)
+            table = remedies(net, args.valve, fmax=fmax)
             print("growth rate [1/s] with each card value x1.25 (up) and /1.25 (down):")
             print(table.to_string(float_format=lambda v: f"{v:.3f}"))
     return 0 if verdict.stable else 3

@@ -44,10 +44,11 @@ def test_demo_runs_on_bundled_network(tmp_path, capsys):
 
 def test_stability_command(tmp_path, capsys):
     """`hydronet stability NET --valve V`: the verdict, the poles, and exit status 0 when
-    stable (the card on its line), 3 when not, 1 with one line for a link without a pilot
-    card."""
+    stable (the card on its line, on the 1 ms grid of examples/reproduce_paper.py; the
+    automatic 0.1 ms grid's band reaches kHz line modes the linear model finds growing,
+    docs/pilot-valve.md), 3 when not, 1 with one line for a link without a pilot card."""
     line = str(bundled("regulating_line.inp"))
-    assert main(["stability", line, "--valve", "V_PILOT"]) == 0
+    assert main(["stability", line, "--valve", "V_PILOT", "--dt", "0.001"]) == 0
     out = capsys.readouterr().out
     assert "stable" in out and "pole" in out
     assert main(["stability", line, "--valve", "V_BALL"]) == 1
