@@ -99,84 +99,90 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     flows = state.flow
     heads = state.head
 
-    node_ids = list(net.nodes.index)
-    open_pipes = [p for p in net.pipes.index if not _pipe_closed(net, state, p)]
-    dropped = [p for p in net.pipes.index if p not in set(open_pipes)]
-    cv_pipes = [p for p in open_pipes if net.pipes.at[p, "status"] == "cv"]
-    node_ids += [f"{p}#cv" for p in cv_pipes]
-    carded = {p for p, c in net.cards.items() if c.model != "check" and p in net.pipes.index}
-    inline = [p for p in open_pipes if p in inline_valves or p in carded]
-    node_ids += [f"{p}#valve" for p in inline]
+    pipes = net.pipes
+    closed = _closed_pipes(net, state)
+    open_table = pipes[~closed]
+    open_pipes = list(open_table.index)
+    dropped = list(pipes.index[closed])
+    is_cv = (open_table["status"] == "cv").to_numpy()
+    carded = {p for p, c in net.cards.items() if c.model != "check" and p in pipes.index}
+    is_inline = open_table.index.isin(list(inline_valves | carded))
+    cv_pipes = list(open_table.index[is_cv])
+    inline = list(open_table.index[is_inline])
+    n_base = len(net.nodes)
+    node_ids = [*net.nodes.index, *(f"{p}#cv" for p in cv_pipes),
+                *(f"{p}#valve" for p in inline)]
     nidx = {n: i for i, n in enumerate(node_ids)}
     n_nodes = len(node_ids)
 
-    # ---- pipes
-    pipe_nodes = {}
+    # ---- pipes (column operations; every index map built once)
     npipe = len(open_pipes)
+    starts, ends = open_table["start"].to_numpy(), open_table["end"].to_numpy()
+    start_i = _positions(net.nodes.index, starts, "start node")
+    end_i = _positions(net.nodes.index, ends, "end node")
+    cv_node = n_base + np.arange(len(cv_pipes))  # the virtual nodes <pipe>#cv, <pipe>#valve
+    inline_node = n_base + len(cv_pipes) + np.arange(len(inline))
+    p_nu, p_nd = start_i.copy(), end_i.copy()
+    p_nu[is_cv] = cv_node
+    p_nd[is_inline] = inline_node
+    pipe_nodes = {pid: (node_ids[u], node_ids[v])
+                  for pid, u, v in zip(open_pipes, p_nu, p_nd, strict=True)}
     seg = grid.segments.reindex(open_pipes).to_numpy()
     p_off = np.concatenate([[0], np.cumsum(seg + 1)]).astype(np.int64)
-    p_B = np.empty(npipe)
+    d = open_table["diameter"].to_numpy(dtype=float)
+    area = math.pi * d * d / 4.0
+    p_B = pipe_law.characteristic_impedance(grid.wave_speed.reindex(open_pipes).to_numpy(), d)
+    q_pipe = flows.loc[open_pipes].to_numpy(dtype=float)
+    he = heads.loc[ends].to_numpy(dtype=float)
+    hs = heads.loc[starts].to_numpy(dtype=float)
+    hs = np.where(is_cv & ~(q_pipe > 0.0), he, hs)  # check valve shut at t = 0: the pipe stands
+    hf = hs - he                                # at its end's head
+    from_steady = (np.abs(q_pipe) / area > VELOCITY_FLOOR) & (hf * q_pipe > 0.0)
     p_R = np.empty(npipe)
-    p_nu = np.empty(npipe, np.int64)
-    p_nd = np.empty(npipe, np.int64)
-    H0 = np.empty(p_off[-1])
-    Q0 = np.empty(p_off[-1])
+    p_R[from_steady] = hf[from_steady] / (q_pipe[from_steady] * np.abs(q_pipe[from_steady])) / \
+        seg[from_steady]
     reference_friction = {}
-    for i, pid in enumerate(open_pipes):
-        row = net.pipes.loc[pid]
-        start = f"{pid}#cv" if pid in cv_pipes else row["start"]
-        end = f"{pid}#valve" if pid in inline else row["end"]
-        pipe_nodes[pid] = (start, end)
-        p_nu[i], p_nd[i] = nidx[start], nidx[end]
-        d = float(row["diameter"])
-        area = math.pi * d * d / 4.0
-        p_B[i] = pipe_law.characteristic_impedance(grid.wave_speed[pid], d)
-        q = float(flows[pid])
-        hs, he = float(heads[row["start"]]), float(heads[row["end"]])
-        if pid in cv_pipes and not q > 0.0:
-            hs = he  # check valve shut at t = 0: the pipe stands at its end's head
-        hf = hs - he
-        if abs(q) / area > VELOCITY_FLOOR and hf * q > 0.0:
-            p_R[i] = hf / (q * abs(q)) / seg[i]
-        else:
-            f = pipe_law.reference_friction_factor(d, float(row["roughness"]), headloss_model)
-            p_R[i] = pipe_law.segment_resistance(f, row["length"] / seg[i], d)
-            reference_friction[pid] = f
-        if friction == "none":
-            p_R[i] = 0.0
-        n = seg[i]
-        H0[p_off[i]:p_off[i + 1]] = hs + (he - hs) * np.arange(n + 1) / n
-        Q0[p_off[i]:p_off[i + 1]] = q
+    roughness = open_table["roughness"].to_numpy(dtype=float)
+    length = open_table["length"].to_numpy(dtype=float)
+    for i in np.flatnonzero(~from_steady):  # no usable steady flow: a reference friction
+        f = pipe_law.reference_friction_factor(float(d[i]), float(roughness[i]),
+                                               headloss_model)
+        p_R[i] = pipe_law.segment_resistance(f, length[i] / seg[i], float(d[i]))
+        reference_friction[open_pipes[i]] = f
+    if friction == "none":
+        p_R[:] = 0.0
+    pipe_of, along = _points_of(p_off)
+    H0 = hs[pipe_of] + (he - hs)[pipe_of] * along / seg[pipe_of]
+    Q0 = q_pipe[pipe_of]
 
     # ---- nodes
     n_type = np.full(n_nodes, K.JUNCTION, np.int64)
     n_z = np.zeros(n_nodes)
     n_H = np.zeros(n_nodes)
     n_area = np.zeros(n_nodes)
-    for nid, row in net.nodes.iterrows():
-        i = nidx[nid]
-        n_type[i] = {"junction": K.JUNCTION, "reservoir": K.RESERVOIR, "tank": K.TANK}[row["type"]]
-        n_z[i] = row["elevation"]
-        n_H[i] = heads[nid]
-        if row["type"] == "tank":
-            n_area[i] = math.pi * row["tank_diameter"] ** 2 / 4.0
-    for pid in cv_pipes:
-        i = nidx[f"{pid}#cv"]
-        start = net.pipes.at[pid, "start"]
-        n_z[i] = n_z[nidx[start]]
-        n_H[i] = heads[start] if flows[pid] > 0.0 else heads[net.pipes.at[pid, "end"]]
-    for pid in inline:
-        i = nidx[f"{pid}#valve"]
-        end = net.pipes.at[pid, "end"]
-        n_z[i] = n_z[nidx[end]]
-        n_H[i] = heads[end]
+    kinds = net.nodes["type"].map({"junction": K.JUNCTION, "reservoir": K.RESERVOIR,
+                                   "tank": K.TANK})
+    if kinds.isna().any():
+        raise ModelError(f"{net.name}: node {kinds.index[kinds.isna()][0]!r} has type "
+                         f"{net.nodes['type'][kinds.isna()].iloc[0]!r}; expected junction, "
+                         f"reservoir or tank")
+    n_type[:n_base] = kinds.to_numpy(dtype=np.int64)
+    n_z[:n_base] = net.nodes["elevation"].to_numpy(dtype=float)
+    n_H[:n_base] = heads.loc[net.nodes.index].to_numpy(dtype=float)
+    tank_diameter = net.nodes["tank_diameter"].to_numpy(dtype=float)
+    for i in np.flatnonzero(n_type[:n_base] == K.TANK):
+        n_area[i] = math.pi * float(tank_diameter[i]) ** 2 / 4.0
+    n_z[cv_node] = n_z[start_i[is_cv]]
+    n_H[cv_node] = np.where(q_pipe[is_cv] > 0.0, n_H[start_i[is_cv]], n_H[end_i[is_cv]])
+    n_z[inline_node] = n_z[end_i[is_inline]]
+    n_H[inline_node] = n_H[end_i[is_inline]]
     n_S = np.zeros(n_nodes)
     np.add.at(n_S, p_nu, 1.0 / p_B)
     np.add.at(n_S, p_nd, 1.0 / p_B)
 
     # ---- devices: valves, pumps, check valves of CV pipes
     dev = _Devices()
-    for vid, row in net.valves.iterrows():
+    for vid, row in _rows(net.valves):
         q = float(flows[vid])
         card = net.cards.get(vid)
         if card is not None and card.model in valve_family.PILOT_MODELS:
@@ -192,7 +198,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
                 kfull=k_full, koff=k_off, k=k, tau0=tau0)
     wh_tabs, wb_tabs = [], []
     global_eff = (net.wn.options.energy.global_efficiency or 75.0) / 100.0
-    for pid, row in net.pumps.iterrows():
+    for pid, row in _rows(net.pumps):
         q = float(flows[pid])
         head_gain = float(heads[row["end"]] - heads[row["start"]])
         running = status[pid] != 0 and q > 0.0
@@ -239,51 +245,45 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
                 kspeed=pump_law.speed_decay_rate(q_r, h_r, eff, rpm, inertia), tab=tab)
         dev.pump_speed[pid] = (float(row["speed"]), alpha0)
         dev.pump_inertia[pid] = inertia
-    for pid in inline:
-        q = float(flows[pid])
-        diameter = net.pipes.at[pid, "diameter"]
-        k_full = _card_resistance(net, pid, diameter, dev, f"{pid}#valve") or \
-            valve_law.full_open_resistance(diameter, 0.0)
-        dev.add(f"{pid}#valve", pid, K.VALVE, nidx[f"{pid}#valve"],
-                nidx[net.pipes.at[pid, "end"]], q=q, kfull=k_full, koff=-k_full, k=0.0, tau0=1.0)
-    for pid in cv_pipes:
-        q = float(flows[pid])
+    for pid, i in zip(inline, np.flatnonzero(is_inline), strict=True):
+        k_full = _card_resistance(net, pid, d[i], dev, f"{pid}#valve") or \
+            valve_law.full_open_resistance(d[i], 0.0)
+        dev.add(f"{pid}#valve", pid, K.VALVE, int(p_nd[i]), int(end_i[i]), q=float(q_pipe[i]),
+                kfull=k_full, koff=-k_full, k=0.0, tau0=1.0)
+    for pid, i in zip(cv_pipes, np.flatnonzero(is_cv), strict=True):
         card = net.cards.get(pid)
-        k_full = _card_resistance(net, pid, net.pipes.at[pid, "diameter"], dev, f"{pid}#cv") \
-            if card is not None else 0.0
+        k_full = _card_resistance(net, pid, d[i], dev, f"{pid}#cv") if card is not None \
+            else 0.0
         # open, the check valve adds no loss to EPANET's steady state (its K acts only as
         # the disc travels shut): k(τ) = k_full/τ² - k_full
-        dev.add(f"{pid}#cv", pid, K.CHECK, nidx[net.pipes.at[pid, "start"]],
-                nidx[f"{pid}#cv"], q=q, cv=1, cvs=1 if q > 0.0 else 0, kfull=k_full,
-                koff=-k_full, k=0.0,
+        dev.add(f"{pid}#cv", pid, K.CHECK, int(start_i[i]), int(p_nu[i]), q=float(q_pipe[i]),
+                cv=1, cvs=1 if q_pipe[i] > 0.0 else 0, kfull=k_full, koff=-k_full, k=0.0,
                 ctime=card.params["closing_time_s"] if card is not None else 0.0)
 
     # ---- demands: close the steady continuity exactly
-    inflow = np.zeros(n_nodes)
-    for i, pid in enumerate(open_pipes):
-        inflow[p_nu[i]] -= flows[pid]
-        inflow[p_nd[i]] += flows[pid]
-    for j in range(len(dev.ids)):
-        inflow[dev.nu[j]] -= dev.q[j]
-        inflow[dev.nd[j]] += dev.q[j]
+    inflow = np.zeros(n_nodes)  # summed in link order, each link's start then its end
+    _add_at_ends(inflow, p_nu, p_nd, -q_pipe, q_pipe)
+    d_flow = np.array(dev.q, dtype=float)
+    _add_at_ends(inflow, np.array(dev.nu, np.int64), np.array(dev.nd, np.int64), -d_flow,
+                 d_flow)
     n_qd = np.zeros(n_nodes)
     n_ko0 = np.zeros(n_nodes)
-    correction = 0.0
-    for nid, row in net.nodes.iterrows():
-        i = nidx[nid]
-        if row["type"] != "junction":
-            continue
-        q_total = inflow[i]
-        correction = max(correction, abs(q_total - float(state.demand[nid])))
-        pressure = n_H[i] - n_z[i]
-        emitter = float(row["emitter"])
-        q_emit = emitter * math.sqrt(pressure) if emitter > 0 and pressure > 0 else 0.0
-        n_ko0[i] = emitter
-        q_dem = q_total - q_emit
-        if demand_model == "orifice" and q_dem > CUT_OFF_FLOW and pressure > 0.0:
-            n_ko0[i] += q_dem / math.sqrt(pressure)
-        else:
-            n_qd[i] = q_dem
+    junctions = np.flatnonzero(n_type[:n_base] == K.JUNCTION)
+    q_total = inflow[junctions]
+    mismatch = np.abs(q_total - state.demand.loc[net.nodes.index[junctions]].to_numpy(
+        dtype=float))
+    correction = float(np.max(mismatch, initial=0.0, where=mismatch > 0.0))
+    pressure = n_H[junctions] - n_z[junctions]
+    emitter = net.nodes["emitter"].to_numpy(dtype=float)[junctions]
+    emitting = (emitter > 0) & (pressure > 0)
+    q_emit = np.zeros(len(junctions))
+    q_emit[emitting] = emitter[emitting] * np.sqrt(pressure[emitting])
+    n_ko0[junctions] = emitter
+    q_dem = q_total - q_emit
+    as_orifice = (q_dem > CUT_OFF_FLOW) & (pressure > 0.0) if demand_model == "orifice" \
+        else np.zeros(len(junctions), bool)
+    n_ko0[junctions[as_orifice]] += q_dem[as_orifice] / np.sqrt(pressure[as_orifice])
+    n_qd[junctions[~as_orifice]] = q_dem[~as_orifice]
     inactive = (n_S == 0.0) & (n_type != K.RESERVOIR)
     has_device = np.zeros(n_nodes, bool)
     has_device[dev.nu] = True
@@ -291,8 +291,9 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     n_type[inactive & ~has_device] = K.INACTIVE
 
     d_q = np.array(dev.q)
+    device_index = {did: j for j, did in enumerate(dev.ids)}
     for j, did in enumerate(dev.pilot_devices):  # the transient carries the main flow
-        d_q[dev.ids.index(did)] = dev.pilot_q1[j]
+        d_q[device_index[did]] = dev.pilot_q1[j]
     clusters = _clusters(n_nodes, dev)
     c_noff, c_nodes, c_doff, c_devs, n_cluster, d_lu, d_ld, c_size = clusters
     nd = len(dev.ids)
@@ -336,7 +337,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
                   curves=dev.curves, pilot_ids=dev.pilot_devices,
                   reference_friction=reference_friction)
     model.node_index = nidx
-    model.device_index = {d: i for i, d in enumerate(dev.ids)}
+    model.device_index = device_index
     model.pipe_index = {p: i for i, p in enumerate(open_pipes)}
     return model
 
@@ -378,8 +379,8 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
     diameter = net.pipes["diameter"].reindex(pipes).to_numpy(dtype=float)
     area = np.pi * diameter**2 / 4.0
     dx = grid.wave_speed.reindex(pipes).to_numpy() * dt
-    reynolds = np.array([abs(float(flows[p])) for p in pipes]) / area * diameter / \
-        pipe_law.KINEMATIC_VISCOSITY
+    q_abs = np.abs(flows.loc[pipes].to_numpy(dtype=float))
+    reynolds = q_abs / area * diameter / pipe_law.KINEMATIC_VISCOSITY
     p_uf = np.zeros((max(npipe, 1), 3))
     n_terms = 1
     terms = []
@@ -387,7 +388,7 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
         # laminar pipes: the steady part of an unsteady model is Poiseuille's linear law
         # (the steady state's loss where it flows; Zielke's model assumes it)
         for i in np.flatnonzero(reynolds < pipe_law.LAMINAR_REYNOLDS):
-            q0 = abs(float(flows[pipes[i]]))
+            q0 = q_abs[i]
             poiseuille = 32.0 * pipe_law.KINEMATIC_VISCOSITY * dx[i] / (
                 G * diameter[i] ** 2 * area[i])
             p_uf[i, 2] = arrays["p_R"][i] * q0 if q0 / area[i] > VELOCITY_FLOOR else poiseuille
@@ -416,16 +417,16 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
     if cmode:
         z = arrays["n_z"]
         reservoir = arrays["n_type"] == K.RESERVOIR
-        for i in range(npipe):
-            n = off[i + 1] - off[i] - 1
-            zs, ze = _pipe_end_elevations(z, reservoir, arrays["p_nu"][i], arrays["p_nd"][i])
-            pts = slice(off[i], off[i + 1])
-            pt[pts, K.CV_HV] = zs + (ze - zs) * np.arange(n + 1) / n + hv_gauge
-            c3 = cavity_law.gas_constant(gas_fraction, area[i] * dx[i], temperature)
-            pt[pts, K.CV_C3] = c3
-            pt[pts, K.CV_QU] = arrays["Q"][pts]
-            pt[pts, K.CV_QUO] = arrays["Q"][pts]
-            np.add.at(nv[:, K.NV_C3], [arrays["p_nu"][i], arrays["p_nd"][i]], 0.5 * c3)
+        zs, ze = _pipe_end_elevations(z, reservoir, arrays["p_nu"], arrays["p_nd"])
+        pipe_of, along = _points_of(off)
+        n = np.diff(off) - 1
+        pt[:, K.CV_HV] = zs[pipe_of] + (ze - zs)[pipe_of] * along / n[pipe_of] + hv_gauge
+        c3 = cavity_law.gas_constant(gas_fraction, area * dx, temperature)
+        pt[:, K.CV_C3] = c3[pipe_of]
+        pt[:, K.CV_QU] = arrays["Q"]
+        pt[:, K.CV_QUO] = arrays["Q"]
+        half = 0.5 * c3  # each pipe's half to its start node, then to its end node
+        _add_at_ends(nv[:, K.NV_C3], arrays["p_nu"], arrays["p_nd"], half, half)
         junction = arrays["n_type"] == K.JUNCTION
         nv[:, K.NV_HV] = np.where(junction, z + hv_gauge, -np.inf)
         if cmode == K.DGCM:  # free gas at its initial pressure; "at vapour": 10 × ∀(p_ref)
@@ -475,19 +476,55 @@ def device_arrays(net: Network, model: Model, devices: list, dt: float) -> dict:
                 sd_st=np.array(states).reshape(-1, sd_law.N_STATE))
 
 
-def _pipe_end_elevations(z: np.ndarray, reservoir: np.ndarray, start: int, end: int
-                         ) -> tuple[float, float]:
-    """Elevations [m] of a pipe's ends for its vapour head. EPANET gives a reservoir only
-    a head, so a reservoir end takes the other end's elevation (a pipe between two
-    reservoirs the lower head)."""
-    zs, ze = float(z[start]), float(z[end])
-    if reservoir[start] and reservoir[end]:
-        return min(zs, ze), min(zs, ze)
-    if reservoir[start]:
-        return ze, ze
-    if reservoir[end]:
-        return zs, zs
-    return zs, ze
+def _pipe_end_elevations(z: np.ndarray, reservoir: np.ndarray, start: np.ndarray,
+                         end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Elevations [m] of the pipes' ends (node indices ``start``, ``end``) for their vapour
+    heads. EPANET gives a reservoir only a head, so a reservoir end takes the other end's
+    elevation (a pipe between two reservoirs the lower head)."""
+    zs, ze = z[start], z[end]
+    rs, re_ = reservoir[start], reservoir[end]
+    low = np.minimum(zs, ze)
+    return (np.where(rs & re_, low, np.where(rs, ze, zs)),
+            np.where(rs & re_, low, np.where(re_, zs, ze)))
+
+
+def _closed_pipes(net: Network, state: SteadyState) -> np.ndarray:
+    """Which pipes of ``net.pipes`` (in its order) are closed at t = 0 (see
+    :func:`_pipe_closed`), as one column operation."""
+    status = net.pipes["status"]
+    epanet_shut = (state.status.loc[net.pipes.index] == 0).to_numpy()
+    return ((status == "closed").to_numpy()) | (epanet_shut & (status != "cv").to_numpy())
+
+
+def _positions(index, labels: np.ndarray, what: str) -> np.ndarray:
+    """Positions [int64] of ``labels`` in ``index``; ModelError naming a missing one."""
+    found = index.get_indexer(labels)
+    if (found < 0).any():
+        raise ModelError(f"pipe {what} {labels[found < 0][0]!r} is not a node of the network")
+    return found.astype(np.int64)
+
+
+def _points_of(p_off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every grid point: its pipe and its index along the pipe (0 at the start)."""
+    counts = np.diff(p_off)
+    pipe_of = np.repeat(np.arange(len(counts)), counts)
+    return pipe_of, np.arange(int(p_off[-1])) - p_off[pipe_of]
+
+
+def _add_at_ends(out: np.ndarray, nu: np.ndarray, nd: np.ndarray, at_start: np.ndarray,
+                 at_end: np.ndarray) -> None:
+    """out[nu] += at_start, out[nd] += at_end, link by link in the order a loop would (the
+    sums round exactly as the loop's)."""
+    at = np.empty(2 * len(nu), np.int64)
+    at[0::2], at[1::2] = nu, nd
+    value = np.empty(2 * len(nu))
+    value[0::2], value[1::2] = at_start, at_end
+    np.add.at(out, at, value)
+
+
+def _rows(table) -> list[tuple[str, dict]]:
+    """(id, row as a dict) of each row of a small element table (valves, pumps)."""
+    return list(zip(table.index, table.to_dict("records"), strict=True))
 
 
 def _pipe_closed(net: Network, state: SteadyState, pid: str) -> bool:
