@@ -239,65 +239,111 @@ def _surge_table(rec: dict, times: pd.Index) -> pd.DataFrame:
 
 def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.DataFrame
                       ) -> None:
-    """Add cavity_max [m³] and t_vapour [s] to the node and pipe envelopes (in place)."""
+    """Add cavity_max [m³] and t_vapour [s] to the node and pipe envelopes (in place); a
+    pipe's over its interior points (0 and its start for a pipe of one segment)."""
     from hydronet.transient import kernels as K
 
     a = model.arrays
-    idx = [model.node_index[n] for n in net.nodes.index]
+    idx = model_indices(model.node_index, net.nodes.index)
     env["cavity_max"] = a["nv"][idx, K.NV_MAX]
     env["t_vapour"] = a["nv_t"][idx] * dt
+    rows = model_indices(model.pipe_index, pipe_env.index)
     off = a["p_off"]
-    cmax, xc, tv, xt = [], [], [], []
-    for pid in pipe_env.index:
-        k0, k1 = off[model.pipe_index[pid]], off[model.pipe_index[pid] + 1]
-        x = np.linspace(0.0, float(net.pipes.at[pid, "length"]), k1 - k0)
-        vol = a["pt"][k0 + 1:k1 - 1, K.CV_MAX]
-        steps = a["pt_t"][k0 + 1:k1 - 1]
-        inner = x[1:-1]
-        cmax.append(vol.max() if len(vol) else 0.0)
-        xc.append(inner[vol.argmax()] if len(vol) else 0.0)
-        tv.append(steps.max() * dt if len(steps) else 0.0)
-        xt.append(inner[steps.argmax()] if len(steps) else 0.0)
+    k0, k1 = off[rows], off[rows + 1]
+    n = k1 - k0 - 1
+    length = net.pipes["length"].reindex(pipe_env.index).to_numpy(dtype=float)
+    pipe_of, along = _points_of(off)
+    interior = (along > 0) & (along < n_of(off)[pipe_of])
+    inner = n > 1
+    vol = np.where(interior, a["pt"][:, K.CV_MAX], -np.inf)
+    steps = np.where(interior, a["pt_t"], np.iinfo(np.int64).min)
+    j_vol = _first_max(vol, off)[rows]
+    j_steps = _first_max(steps, off)[rows]
+    cmax = np.where(inner, a["pt"][k0 + j_vol, K.CV_MAX], 0.0)
+    tv = np.where(inner, a["pt_t"][k0 + j_steps] * dt, 0.0)
     pipe_env["cavity_max"] = cmax
-    pipe_env["x_cavity_max"] = xc
+    pipe_env["x_cavity_max"] = np.where(inner, _position(j_vol, n, length), 0.0)
     pipe_env["t_vapour"] = tv
-    pipe_env["x_t_vapour"] = xt
+    pipe_env["x_t_vapour"] = np.where(inner, _position(j_steps, n, length), 0.0)
 
 
-def _end_elevations(net, pid: str) -> tuple[float, float]:
-    """Elevations [m] of a pipe's ends for its pressures: EPANET gives a reservoir only a
-    head (wntr stores it as the elevation), so a reservoir end takes the other end's
+def model_indices(index_map: dict, ids) -> np.ndarray:
+    """Positions [int64] of ``ids`` in a model's id map (node_index, pipe_index)."""
+    return np.fromiter((index_map[i] for i in ids), np.int64, count=len(ids))
+
+
+def n_of(off: np.ndarray) -> np.ndarray:
+    """Segments of each pipe from its point offsets."""
+    return np.diff(off) - 1
+
+
+def _points_of(off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every grid point: its pipe and its index along the pipe (0 at the start)."""
+    counts = np.diff(off)
+    pipe_of = np.repeat(np.arange(len(counts)), counts)
+    return pipe_of, np.arange(int(off[-1])) - off[pipe_of]
+
+
+def _first_max(values: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """Per pipe, the index along it of the first largest of its points' ``values`` (of
+    the first NaN if it has one), as numpy's argmax of each pipe's slice gives."""
+    if len(off) < 2:
+        return np.zeros(0, np.int64)
+    pipe_of, along = _points_of(off)
+    top = np.maximum.reduceat(values, off[:-1])  # NaN where a pipe has a NaN
+    hit = (values == top[pipe_of]) | (np.isnan(values) if values.dtype.kind == "f" else False)
+    last = np.iinfo(np.int64).max
+    return np.minimum.reduceat(np.where(hit, along, last), off[:-1])
+
+
+def _position(j: np.ndarray, n: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Distance [m] from the pipe's start of its point ``j`` of ``n`` segments, as
+    ``np.linspace(0, length, n + 1)[j]`` gives it (the last point exactly at ``length``)."""
+    return np.where(j == n, length, j * (length / n) + 0.0)
+
+
+def _end_elevations(net, ids) -> tuple[np.ndarray, np.ndarray]:
+    """Elevations [m] of the pipes' ends for their pressures: EPANET gives a reservoir only
+    a head (wntr stores it as the elevation), so a reservoir end takes the other end's
     elevation (between two reservoirs, the lower head), as the cavity models do."""
-    start, end = net.pipes.at[pid, "start"], net.pipes.at[pid, "end"]
-    zs, ze = float(net.nodes.at[start, "elevation"]), float(net.nodes.at[end, "elevation"])
-    rs = net.nodes.at[start, "type"] == "reservoir"
-    re_ = net.nodes.at[end, "type"] == "reservoir"
-    if rs and re_:
-        return min(zs, ze), min(zs, ze)
-    if rs:
-        return ze, ze
-    if re_:
-        return zs, zs
-    return zs, ze
+    pipes = net.pipes.loc[ids]
+    elevation = net.nodes["elevation"].astype(float)
+    reservoir = net.nodes["type"] == "reservoir"
+    zs = elevation.loc[pipes["start"]].to_numpy()
+    ze = elevation.loc[pipes["end"]].to_numpy()
+    rs = reservoir.loc[pipes["start"]].to_numpy()
+    re_ = reservoir.loc[pipes["end"]].to_numpy()
+    low = np.minimum(zs, ze)
+    return (np.where(rs & re_, low, np.where(rs, ze, zs)),
+            np.where(rs & re_, low, np.where(re_, zs, ze)))
 
 
 def _pipe_envelope(net, model) -> pd.DataFrame:
+    """Per pipe, over all its points: the head and pressure extremes and where [m from
+    its start] each occurred (the first such point)."""
+    ids = model.pipe_ids
+    if not len(ids):
+        env = pd.DataFrame.from_dict({}, orient="index")
+        env.index.name = "id"
+        return env
     a = model.arrays
     off = a["p_off"]
-    rows = {}
-    for i, pid in enumerate(model.pipe_ids):
-        k0, k1 = off[i], off[i + 1]
-        n = k1 - k0 - 1
-        length = float(net.pipes.at[pid, "length"])
-        x = np.linspace(0.0, length, n + 1)
-        zs, ze = _end_elevations(net, pid)
-        zp = zs + (ze - zs) * x / length
-        hmax, hmin = a["Hmax"][k0:k1], a["Hmin"][k0:k1]
-        pmax, pmin = hmax - zp, hmin - zp
-        rows[pid] = dict(head_max=hmax.max(), head_min=hmin.min(), pressure_max=pmax.max(),
-                         pressure_min=pmin.min(), x_head_max=x[hmax.argmax()],
-                         x_head_min=x[hmin.argmin()], x_pressure_max=x[pmax.argmax()],
-                         x_pressure_min=x[pmin.argmin()])
-    env = pd.DataFrame.from_dict(rows, orient="index")
-    env.index.name = "id"
+    k0 = off[:-1]
+    n = n_of(off)
+    length = net.pipes["length"].loc[ids].to_numpy(dtype=float)
+    zs, ze = _end_elevations(net, ids)
+    pipe_of, along = _points_of(off)
+    x = np.where(along == n[pipe_of], length[pipe_of],  # np.linspace(0, length, n + 1)
+                 along * (length / n)[pipe_of] + 0.0)
+    zp = zs[pipe_of] + (ze - zs)[pipe_of] * x / length[pipe_of]
+    hmax, hmin = a["Hmax"], a["Hmin"]
+    pmax, pmin = hmax - zp, hmin - zp
+    j_hmax, j_pmax = _first_max(hmax, off), _first_max(pmax, off)
+    j_hmin, j_pmin = _first_max(-hmin, off), _first_max(-pmin, off)
+    env = pd.DataFrame(dict(
+        head_max=hmax[k0 + j_hmax], head_min=hmin[k0 + j_hmin],
+        pressure_max=pmax[k0 + j_pmax], pressure_min=pmin[k0 + j_pmin],
+        x_head_max=_position(j_hmax, n, length), x_head_min=_position(j_hmin, n, length),
+        x_pressure_max=_position(j_pmax, n, length),
+        x_pressure_min=_position(j_pmin, n, length)), index=pd.Index(ids, name="id"))
     return env
