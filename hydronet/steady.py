@@ -14,6 +14,7 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from hydronet.elements.valve_family import PILOT_MODELS
@@ -294,7 +295,7 @@ def check_plausible(net: Network, state: SteadyState) -> None:
     head = state.head.reindex(nodes.index).astype(float)
     pressure = head - nodes["elevation"]
     free = nodes.index[nodes["type"] != "reservoir"]
-    bad = [n for n in free if not math.isfinite(head[n])]
+    bad = list(free[~np.isfinite(head[free].to_numpy(dtype=float))])
     if bad:
         _implausible(net, bad[0], f"head {head[bad[0]]}", "EPANET gave no finite head "
                      "(disconnected from every source?)")

@@ -116,9 +116,9 @@ def from_wntr(wn, name: str, wave_speed: float = DEFAULT_WAVE_SPEED,
     graph = nx.MultiDiGraph()
     graph.add_nodes_from(nodes.index)
     for kind, table in (("pipe", pipes), ("pump", pumps), ("valve", valves)):
-        for lid, row in table.iterrows():
-            graph.add_edge(row["start"], row["end"], key=lid, kind=kind)
-    isolated = [n for n in graph.nodes if graph.degree(n) == 0]
+        graph.add_edges_from((start, end, lid, {"kind": kind}) for start, end, lid in zip(
+            table["start"].tolist(), table["end"].tolist(), table.index.tolist(), strict=True))
+    isolated = [n for n, degree in graph.degree() if degree == 0]
     if isolated:
         raise InputError(f"{lines.at('node', isolated[0])} node {isolated[0]!r} is not "
                          f"connected to any link"
@@ -146,7 +146,16 @@ class _Lines:
 
     def __init__(self, where: str, text: str | None):
         self.where = where
-        self.index = inp_check.locate(text) if text else {}
+        self._text = text
+        self._index: dict | None = None
+
+    @property
+    def index(self) -> dict:
+        """(SECTION, id) -> line number, found in the text when first needed (only an
+        error names a line)."""
+        if self._index is None:
+            self._index = inp_check.locate(self._text) if self._text else {}
+        return self._index
 
     def at(self, kind: str, eid: str) -> str:
         """'file:line: [SECTION]' of element ``eid`` (of ``kind``), or 'file'."""
@@ -375,45 +384,49 @@ def _guess_line(text: str, message: str, offset: int = 0) -> int | None:
 
 
 def _node_table(wn) -> pd.DataFrame:
-    rows = {}
+    rows = []  # (id, type, elevation, base_demand, emitter, head, init_level, min_level,
+    nan = math.nan  # max_level, tank_diameter, x, y) in NODE_COLUMNS' order
     for nid, j in wn.junctions():
         demand = sum(d.base_value for d in j.demand_timeseries_list) if j.demand_timeseries_list \
             else 0.0
-        rows[nid] = dict(type="junction", elevation=j.elevation, base_demand=demand,
-                         emitter=j.emitter_coefficient or 0.0, head=math.nan,
-                         init_level=math.nan, min_level=math.nan, max_level=math.nan,
-                         tank_diameter=math.nan, x=j.coordinates[0], y=j.coordinates[1])
+        x, y = j.coordinates[0], j.coordinates[1]
+        rows.append((nid, "junction", j.elevation, demand, j.emitter_coefficient or 0.0, nan,
+                     nan, nan, nan, nan, x, y))
     for nid, r in wn.reservoirs():
-        rows[nid] = dict(type="reservoir", elevation=r.base_head, base_demand=0.0, emitter=0.0,
-                         head=r.base_head, init_level=math.nan, min_level=math.nan,
-                         max_level=math.nan, tank_diameter=math.nan,
-                         x=r.coordinates[0], y=r.coordinates[1])
+        rows.append((nid, "reservoir", r.base_head, 0.0, 0.0, r.base_head, nan, nan, nan, nan,
+                     r.coordinates[0], r.coordinates[1]))
     for nid, t in wn.tanks():
-        rows[nid] = dict(type="tank", elevation=t.elevation, base_demand=0.0, emitter=0.0,
-                         head=t.elevation + t.init_level, init_level=t.init_level,
-                         min_level=t.min_level, max_level=t.max_level,
-                         tank_diameter=t.diameter, x=t.coordinates[0], y=t.coordinates[1])
-    table = pd.DataFrame.from_dict(rows, orient="index", columns=NODE_COLUMNS)
-    table.index.name = "id"
-    return table
+        rows.append((nid, "tank", t.elevation, 0.0, 0.0, t.elevation + t.init_level,
+                     t.init_level, t.min_level, t.max_level, t.diameter, t.coordinates[0],
+                     t.coordinates[1]))
+    return _table(rows, NODE_COLUMNS)
 
 
 NODE_COLUMNS = ["type", "elevation", "base_demand", "emitter", "head", "init_level",
                 "min_level", "max_level", "tank_diameter", "x", "y"]
 
 
+def _table(rows: list[tuple], columns: list[str]) -> pd.DataFrame:
+    """An element table indexed by id ("id") from (id, *values) rows, built column by
+    column (as ``DataFrame.from_dict(..., orient="index")`` would, without its per-row
+    dictionaries)."""
+    if not rows:  # the empty table as from_dict makes it (object columns)
+        table = pd.DataFrame.from_dict({}, orient="index", columns=columns)
+        table.index.name = "id"
+        return table
+    ids = [row[0] for row in rows]
+    data = {c: [row[k] for row in rows] for k, c in enumerate(columns, start=1)}
+    return pd.DataFrame(data, index=pd.Index(ids, name="id"), columns=columns)
+
+
 def _pipe_table(wn) -> pd.DataFrame:
-    rows = {}
+    rows = []
     for lid, p in wn.pipes():
         status = "cv" if p.check_valve else str(p.initial_status).lower()
-        rows[lid] = dict(start=p.start_node_name, end=p.end_node_name, length=p.length,
-                         diameter=p.diameter, roughness=p.roughness, minor_loss=p.minor_loss,
-                         status=status, wave_speed=math.nan)
-    table = pd.DataFrame.from_dict(rows, orient="index",
-                                   columns=["start", "end", "length", "diameter", "roughness",
-                                            "minor_loss", "status", "wave_speed"])
-    table.index.name = "id"
-    return table
+        rows.append((lid, p.start_node_name, p.end_node_name, p.length, p.diameter,
+                     p.roughness, p.minor_loss, status, math.nan))
+    return _table(rows, ["start", "end", "length", "diameter", "roughness", "minor_loss",
+                         "status", "wave_speed"])
 
 
 def _pump_table(wn, pump_options: dict) -> pd.DataFrame:
