@@ -255,6 +255,30 @@ def _pilot_at_pockets(z, p1, p2, par, dt, at_in, at_out, z_save):
 
 
 @njit(cache=True)
+def _given_head(i, g, cmode, n_type, n_Hres, nv, h_cut):
+    """The head [m] cluster node ``i`` (network node ``g``) is held at in place of its
+    continuity (a reservoir's, a DVCM cavity's vapour head, a pocket's cut-off head), as
+    :func:`solve_cluster`'s node rows hold it; NaN for a node whose continuity decides."""
+    if n_type[g] == RESERVOIR:
+        return n_Hres[g]
+    if n_type[g] == TANK:
+        return np.nan
+    if cmode == DVCM and nv[g, NV_FIX] > 0.0:
+        return nv[g, NV_HV]
+    return h_cut[i]
+
+
+@njit(cache=True)
+def _orifice_flow(k, drop):
+    """The flow [m³/s] of the loss law drop = k·Q|Q| (k [s²/m⁵] > 0, drop [m]); 0 for
+    no drop, and for k = 0 (a loss-free link between equal heads: the limit k -> 0 at
+    drop = 0)."""
+    if drop == 0.0 or k == 0.0:
+        return 0.0
+    return math.copysign(math.sqrt(abs(drop) / k), drop)
+
+
+@njit(cache=True)
 def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_area, n_out,
                   d_type, d_lu, d_ld, d_k, d_cv, d_cvs, d_Q, d_QR, d_HR, d_alpha, d_beta,
                   d_tripped, d_alpha_set, d_kspeed, d_tab, wh, wb, d_ctime, d_cstart,
@@ -388,8 +412,17 @@ def solve_cluster(c, t, dt, n_type, n_S, n_z, n_qd, n_ko, n_H, n_Cn, n_Hres, n_a
                 else:
                     f[ra] = al - d_alpha[d]
                     a[ra, ra] = 1.0
+                    hu = _given_head(iu, c_nodes[n0 + iu], cmode, n_type, n_Hres, nv, h_cut)
+                    hd = _given_head(idn, c_nodes[n0 + idn], cmode, n_type, n_Hres, nv, h_cut)
                     if closed or d_k[d] == np.inf:
                         f[rq] = q
+                        a[rq, rq] = 1.0
+                    elif not (np.isnan(hu) or np.isnan(hd)):
+                        # both heads are given (reservoirs, cavities at vapour): no
+                        # continuity holds the flow, it follows from the valve law alone
+                        if d_k[d] == 0.0 and hu != hd:
+                            return False  # a loss-free link between two unequal heads
+                        f[rq] = q - _orifice_flow(d_k[d], hu - hd)
                         a[rq, rq] = 1.0
                     else:  # an open valve or check valve (k = 0: loss-free)
                         loss, dloss = head_loss(d_k[d], q)
