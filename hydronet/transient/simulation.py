@@ -877,9 +877,14 @@ class Transient:
         a = model.arrays
         devs = [model.device_links[d] for d in a["c_devs"][a["c_doff"][idx]:a["c_doff"][idx + 1]]]
         nodes = [model.node_ids[n] for n in a["c_nodes"][a["c_noff"][idx]:a["c_noff"][idx + 1]]]
+        hint = {"dvcm": "; with cavitation='dvcm' try cavitation='dgcm' (its free gas keeps "
+                        "the cluster's heads continuous), or no cavity model to see whether "
+                        "the cavities cause it",
+                "dgcm": f"; with cavitation='dgcm' try a larger gas_fraction (now "
+                        f"{self.gas_fraction:g}) or cavitation='dvcm'"}.get(self.cavitation, "")
         return SimulationError(f"{self.net.name}: no convergence at t = {t:.6g} s in the "
                                f"devices {', '.join(map(repr, devs))} (nodes "
-                               f"{', '.join(map(repr, nodes))})", time=t,
+                               f"{', '.join(map(repr, nodes))}){hint}", time=t,
                                element=devs[0] if devs else None)
 
 
