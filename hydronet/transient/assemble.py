@@ -410,9 +410,11 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
     for i, (e, g) in enumerate(terms):
         w_e[i, :len(e)] = e
         w_g[i, :len(g)] = g
-    w_y = np.zeros((n_pts if fmode == K.WEIGHTING else 1, n_terms + 1))  # terms, their sum
-    w_yu = np.zeros((n_pts if fmode == K.WEIGHTING and cmode else 1, n_terms + 1))
-    pt = np.zeros((n_pts if cmode else 1, 8))
+    # point arrays by quantity (a row per term or quantity, a column per point): the
+    # kernels then stream each row
+    w_y = np.zeros((n_terms + 1, n_pts if fmode == K.WEIGHTING else 1))  # terms, their sum
+    w_yu = np.zeros((n_terms + 1, n_pts if fmode == K.WEIGHTING and cmode else 1))
+    pt = np.zeros((8, n_pts if cmode else 1))
     nv = np.zeros((n_nodes if cmode else 1, 7))
     if cmode:
         z = arrays["n_z"]
@@ -420,28 +422,28 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
         zs, ze = _pipe_end_elevations(z, reservoir, arrays["p_nu"], arrays["p_nd"])
         pipe_of, along = _points_of(off)
         n = np.diff(off) - 1
-        pt[:, K.CV_HV] = zs[pipe_of] + (ze - zs)[pipe_of] * along / n[pipe_of] + hv_gauge
+        pt[K.CV_HV] = zs[pipe_of] + (ze - zs)[pipe_of] * along / n[pipe_of] + hv_gauge
         c3 = cavity_law.gas_constant(gas_fraction, area * dx, temperature)
-        pt[:, K.CV_C3] = c3[pipe_of]
-        pt[:, K.CV_QU] = arrays["Q"]
-        pt[:, K.CV_QUO] = arrays["Q"]
+        pt[K.CV_C3] = c3[pipe_of]
+        pt[K.CV_QU] = arrays["Q"]
+        pt[K.CV_QUO] = arrays["Q"]
         half = 0.5 * c3  # each pipe's half to its start node, then to its end node
         _add_at_ends(nv[:, K.NV_C3], arrays["p_nu"], arrays["p_nd"], half, half)
         junction = arrays["n_type"] == K.JUNCTION
         nv[:, K.NV_HV] = np.where(junction, z + hv_gauge, -np.inf)
         if cmode == K.DGCM:  # free gas at its initial pressure; "at vapour": 10 × ∀(p_ref)
             y_ref = cavity_law.gas_constant(1.0, 1.0, temperature)
-            pt[:, K.CV_VOL] = pt[:, K.CV_C3] / np.maximum(arrays["H"] - pt[:, K.CV_HV], 1e-3)
-            pt[:, K.CV_VT] = cavity_law.VAPOUR_TIME_RATIO * pt[:, K.CV_C3] / y_ref
+            pt[K.CV_VOL] = pt[K.CV_C3] / np.maximum(arrays["H"] - pt[K.CV_HV], 1e-3)
+            pt[K.CV_VT] = cavity_law.VAPOUR_TIME_RATIO * pt[K.CV_C3] / y_ref
             h0 = arrays["n_H"]
             nv[:, K.NV_VOL] = np.where(junction, nv[:, K.NV_C3] / np.maximum(
                 h0 - np.where(junction, nv[:, K.NV_HV], 0.0), 1e-3), 0.0)
             nv[:, K.NV_VT] = cavity_law.VAPOUR_TIME_RATIO * nv[:, K.NV_C3] / y_ref
-        pt[:, K.CV_MAX] = pt[:, K.CV_VOL]
+        pt[K.CV_MAX] = pt[K.CV_VOL]
         nv[:, K.NV_MAX] = nv[:, K.NV_VOL]
     return dict(x_mode=np.array([fmode, cmode], np.int64), x_par=np.array([float(psi)]),
                 p_uf=p_uf, w_e=w_e, w_g=w_g, w_y=w_y, w_yu=w_yu, pt=pt,
-                pt_t=np.zeros(pt.shape[0], np.int64), nv=nv,
+                pt_t=np.zeros(pt.shape[1], np.int64), nv=nv,
                 nv_t=np.zeros(nv.shape[0], np.int64),
                 vapour_gauge_head=np.float64(hv_gauge))
 

@@ -739,15 +739,15 @@ def advance(step0, n_steps, dt,
             Hmax[kn] = max(Hmax[kn], h)
             Hmin[kn] = min(Hmin[kn], h)
             if cmode != NO_CAVITY:
-                pt[k0, CV_QUO] = pt[k0, CV_QU]
-                pt[kn, CV_QUO] = pt[kn, CV_QU]
-                pt[k0, CV_QU] = Qb[k0]
-                pt[kn, CV_QU] = Qb[kn]
+                pt[CV_QUO, k0] = pt[CV_QU, k0]
+                pt[CV_QUO, kn] = pt[CV_QU, kn]
+                pt[CV_QU, k0] = Qb[k0]
+                pt[CV_QU, kn] = Qb[kn]
                 # the end points mirror their node's cavity (read by Brunone's model)
-                pt[k0, CV_VOL] = nv[p_nu[p], NV_VOL]
-                pt[k0, CV_VT] = nv[p_nu[p], NV_VT]
-                pt[kn, CV_VOL] = nv[p_nd[p], NV_VOL]
-                pt[kn, CV_VT] = nv[p_nd[p], NV_VT]
+                pt[CV_VOL, k0] = nv[p_nu[p], NV_VOL]
+                pt[CV_VT, k0] = nv[p_nu[p], NV_VT]
+                pt[CV_VOL, kn] = nv[p_nd[p], NV_VOL]
+                pt[CV_VT, kn] = nv[p_nd[p], NV_VT]
         if fmode == WEIGHTING:
             weighting_update(cmode, p_off, Qb, Qa, w_e, w_g, w_y, w_yu, pt)
         # 5. recording
@@ -799,23 +799,31 @@ def advance(step0, n_steps, dt,
 #   p_uf    (pipes, 3)   Brunone's k; the weighting gain c [s/m²] (U = c Σ y_j); the linear
 #                        (laminar) steady resistance per segment [s/m²], beside R Q|Q|
 #   w_e, w_g (pipes, J)  recursive decay and gain of each weighting-function term
-#   w_y     (points, J+1) the terms' state y_j [m³/s] (of the downstream-side flow), and
-#                        their sum in the last column
-#   w_yu    (points, J+1) the same of a cavitating point's upstream-side flow
-#   pt      (points, 8)  per point: vapour head, C3, upstream-side flow Q_u, cavity volume,
+#   w_y     (J+1, points) the terms' state y_j [m³/s] (of the downstream-side flow), and
+#                        their sum in the last row
+#   w_yu    (J+1, points) the same of a cavitating point's upstream-side flow
+#   pt      (8, points)  by point: vapour head, C3, upstream-side flow Q_u, cavity volume,
 #                        its growth rate, largest volume, volume counted as "at vapour",
 #                        Q_u of the previous step
 #   nv      (nodes, 7)   per node: vapour head, C3, volume, rate, largest volume, pinned at
 #                        vapour (DVCM), volume counted as "at vapour"
 #   pt_t, nv_t           steps each point / node spent at vapour
-# Unused arrays are (1, ·) placeholders.
+# Unused arrays are (·, 1) placeholders (nv: (1, 7)). The point arrays hold a row per
+# quantity so that the kernels below stream each row: their loops over points touch a few
+# contiguous rows each and compile to SIMD code (a loop that reads and writes many arrays
+# at once is left scalar by LLVM, which cannot prove them apart); a pipe's points are
+# taken in chunks of CHUNK, whose scratch rows stay in the L1 cache.
 
+CHUNK = 512  # points per chunk of the cavity and weighting kernels
+# the DGCM law with numpy's division semantics (a zero divisor gives inf or NaN, as the
+# engine's BAD_HEAD check then reports, instead of raising): a loop calling it vectorises
+_dgcm_section_np = njit(error_model="numpy")(dgcm_section.py_func)
 
 
 @njit(cache=True)
 def _weighting_loss(p_uf, p, w_y, k):
     """U [m] of the weighting-function model along a characteristic from point ``k``."""
-    return p_uf[p, 1] * w_y[k, w_y.shape[1] - 1]
+    return p_uf[p, 1] * w_y[w_y.shape[0] - 1, k]
 
 
 @njit(cache=True)
@@ -832,14 +840,14 @@ def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, 
         rl = p_uf[p, 2]
         k0 = p_off[p]
         kn = p_off[p + 1] - 1
-        q = Qa[k0 + 1] if cmode == NO_CAVITY else pt[k0 + 1, CV_QU]
+        q = Qa[k0 + 1] if cmode == NO_CAVITY else pt[CV_QU, k0 + 1]
         big_cm = Ha[k0 + 1] - b * q + (r * abs(q) + rl) * q
         if fmode == WEIGHTING:
             big_cm += _weighting_loss(p_uf, p, w_y if cmode == NO_CAVITY else w_yu, k0 + 1)
         elif fmode == BRUNONE:
             j = min(k0 + 2, kn)
             dqx = (Qo[j] - Qo[k0]) / (j - k0)
-            if cmode != NO_CAVITY and pt[k0, CV_VOL] > pt[k0, CV_VT]:
+            if cmode != NO_CAVITY and pt[CV_VOL, k0] > pt[CV_VT, k0]:
                 dqx = 0.0  # the node holds a cavity (see pipe_interiors_x)
             big_cm += brunone_loss(p_uf[p, 0], b, Qa[k0 + 1], dqx, Qo[k0])
         q = Qa[kn - 1]
@@ -849,7 +857,7 @@ def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, 
         elif fmode == BRUNONE:
             j = max(kn - 2, k0)
             dqx = (Qo[kn] - Qo[j]) / (kn - j)
-            if cmode != NO_CAVITY and pt[kn, CV_VOL] > pt[kn, CV_VT]:
+            if cmode != NO_CAVITY and pt[CV_VOL, kn] > pt[CV_VT, kn]:
                 dqx = 0.0
             big_cp -= brunone_loss(p_uf[p, 0], b, Qa[kn - 1], dqx, Qo[kn])
         cm = -big_cm * ib
@@ -867,63 +875,115 @@ def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn,
 
     ``Qn`` holds the flows of the previous step on entry (the engine's double buffer) and
     the new flows on return; Q is the downstream-side flow of a cavitating point,
-    ``pt[:, CV_QU]`` its upstream-side flow. Weighting models act at the characteristics'
+    ``pt[CV_QU]`` its upstream-side flow. Weighting models act at the characteristics'
     feet. Brunone's model is centred on the new point P so that it couples no values of
     the two interleaved meshes of the Courant-1 grid (an odd-even sawtooth otherwise):
     ΔQ_t = (Q_P - Q_P,old)/2 over 2 dt, ΔQ_x = (Q_B - Q_A)/2 across P, which makes both
     characteristics' slope B' = B (1 + k/2) = 1/p_iB."""
+    if cmode == NO_CAVITY:
+        _liquid_interiors(fmode, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y)
+    elif fmode == BRUNONE:
+        _brunone_cavity_interiors(cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
+                                  Hmin, p_uf, pt, pt_t)
+    else:
+        _cavity_interiors(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
+                          Hmin, p_uf, w_y, w_yu, pt, pt_t)
+
+
+@njit(cache=True)
+def _liquid_interiors(fmode, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y):
+    """Interior points without a cavity model, Brunone's or a weighting model (the
+    neighbours as shifted slices, as in :func:`pipe_interiors`: the loops vectorise).
+    Without cavities Brunone's term is the same on both characteristics."""
+    last = w_y.shape[0] - 1
     for p in range(p_off.shape[0] - 1):
         b = p_B[p]
         bb = 1.0 / p_iB[p]
         r = p_R[p]
         rl = p_uf[p, 2]
+        kk = p_uf[p, 0]
+        gain = p_uf[p, 1]
         lo = p_off[p] + 1
         hi = p_off[p + 1] - 1
-        for k in range(lo, hi):
+        ha_s = H[lo - 1:hi - 1]
+        hb_s = H[lo + 1:hi + 1]
+        qa_s = Q[lo - 1:hi - 1]
+        qb_s = Q[lo + 1:hi + 1]
+        q_io = Qn[lo:hi]  # the previous step's flows in, the new ones out
+        h_out = Hn[lo:hi]
+        h_max = Hmax[lo:hi]
+        h_min = Hmin[lo:hi]
+        if fmode == BRUNONE:
+            for k in range(hi - lo):
+                qa = qa_s[k]
+                qb = qb_s[k]
+                cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
+                cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
+                w = brunone_loss(kk, b, qa + qb, 0.5 * (qb - qa), q_io[k])
+                cp -= w
+                cm += w
+                hp = 0.5 * (cp + cm)
+                q_io[k] = 0.5 * (cp - cm) / bb
+                h_out[k] = hp
+                h_max[k] = max(h_max[k], hp)
+                h_min[k] = min(h_min[k], hp)
+        else:
+            ya_s = w_y[last, lo - 1:hi - 1]
+            yb_s = w_y[last, lo + 1:hi + 1]
+            for k in range(hi - lo):
+                qa = qa_s[k]
+                qb = qb_s[k]
+                cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
+                cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
+                cp -= gain * ya_s[k]
+                cm += gain * yb_s[k]
+                hp = 0.5 * (cp + cm)
+                q_io[k] = 0.5 * (cp - cm) / bb
+                h_out[k] = hp
+                h_max[k] = max(h_max[k], hp)
+                h_min[k] = min(h_min[k], hp)
+
+
+@njit(cache=True)
+def _brunone_cavity_interiors(cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
+                              Hmin, p_uf, pt, pt_t):
+    """Interior points with Brunone's model and a cavity model, point after point: the
+    gradient term at a point looks at the volume its upstream neighbour has just taken."""
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        kk = p_uf[p, 0]
+        for k in range(p_off[p] + 1, p_off[p + 1] - 1):
             qa = Q[k - 1]
             qo_d = Qn[k]
-            if cmode == NO_CAVITY:
-                qb = Q[k + 1]
-                qo_u = qo_d
-            else:
-                qb = pt[k + 1, CV_QU]
-                qo_u = pt[k, CV_QUO]
-                pt[k, CV_QUO] = pt[k, CV_QU]
+            qb = pt[CV_QU, k + 1]
+            qo_u = pt[CV_QUO, k]
+            pt[CV_QUO, k] = pt[CV_QU, k]
             cp = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
             cm = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
-            if fmode == BRUNONE:
-                kk = p_uf[p, 0]
-                # no gradient term at or beside a cavity: there Q_B - Q_A is largely the
-                # cavity's growth, not a velocity gradient of the liquid
-                dqx = 0.5 * (qb - qa)
-                if cmode != NO_CAVITY and (pt[k, CV_VOL] > pt[k, CV_VT] or pt[k - 1, CV_VOL] >
-                                           pt[k - 1, CV_VT] or pt[k + 1, CV_VOL] >
-                                           pt[k + 1, CV_VT]):
-                    dqx = 0.0
-                cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u)
-                cm += brunone_loss(kk, b, qa + qb, dqx, qo_d)
-            elif fmode == WEIGHTING:
-                cp -= _weighting_loss(p_uf, p, w_y, k - 1)
-                cm += _weighting_loss(p_uf, p, w_y if cmode == NO_CAVITY else w_yu, k + 1)
-            if cmode == NO_CAVITY:
-                hp = 0.5 * (cp + cm)
-                qp = 0.5 * (cp - cm) / bb
+            # no gradient term at or beside a cavity: there Q_B - Q_A is largely the
+            # cavity's growth, not a velocity gradient of the liquid
+            dqx = 0.5 * (qb - qa)
+            if (pt[CV_VOL, k] > pt[CV_VT, k] or pt[CV_VOL, k - 1] > pt[CV_VT, k - 1]
+                    or pt[CV_VOL, k + 1] > pt[CV_VT, k + 1]):
+                dqx = 0.0
+            cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u)
+            cm += brunone_loss(kk, b, qa + qb, dqx, qo_d)
+            if cmode == DVCM:
+                hp, qu, qp, vol, rate = dvcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_VOL, k],
+                                                     pt[CV_RATE, k], psi, dt)
             else:
-                if cmode == DVCM:
-                    hp, qu, qp, vol, rate = dvcm_section(cp, cm, bb, pt[k, CV_HV],
-                                                         pt[k, CV_VOL], pt[k, CV_RATE], psi,
-                                                         dt)
-                else:
-                    hp, qu, qp, vol, rate = dgcm_section(cp, cm, bb, pt[k, CV_HV],
-                                                         pt[k, CV_C3], pt[k, CV_VOL],
-                                                         pt[k, CV_RATE], psi, dt)
-                pt[k, CV_QU] = qu
-                pt[k, CV_VOL] = vol
-                pt[k, CV_RATE] = rate
-                if vol > pt[k, CV_MAX]:
-                    pt[k, CV_MAX] = vol
-                if vol > pt[k, CV_VT]:
-                    pt_t[k] += 1
+                hp, qu, qp, vol, rate = dgcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_C3, k],
+                                                     pt[CV_VOL, k], pt[CV_RATE, k], psi, dt)
+            pt[CV_QU, k] = qu
+            pt[CV_VOL, k] = vol
+            pt[CV_RATE, k] = rate
+            if vol > pt[CV_MAX, k]:
+                pt[CV_MAX, k] = vol
+            if vol > pt[CV_VT, k]:
+                pt_t[k] += 1
             Hn[k] = hp
             Qn[k] = qp
             if hp > Hmax[k]:
@@ -933,27 +993,168 @@ def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn,
 
 
 @njit(cache=True)
-def weighting_update(cmode, p_off, Qnew, Qold, w_e, w_g, w_y, w_yu, pt):
-    """Advance every point's weighting-function terms by the step's flow change (with a
-    cavity model also those of the upstream-side flow)."""
+def _cavity_interiors(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
+                      p_uf, w_y, w_yu, pt, pt_t):
+    """Interior points with a cavity model and quasi-steady or weighting friction, a chunk
+    of points at a time in passes that vectorise: the characteristics, the sections (DVCM:
+    as liquid, then the few at or below vapour by :func:`dvcm_section`), the envelopes."""
+    last = w_y.shape[0] - 1
+    weighting = fmode == WEIGHTING
+    cp = np.empty(CHUNK)
+    cm = np.empty(CHUNK)
+    qu_all = pt[CV_QU]
+    quo_all = pt[CV_QUO]
     for p in range(p_off.shape[0] - 1):
-        for k in range(p_off[p], p_off[p + 1]):
-            _recurse_terms(w_e[p], w_g[p], w_y[k], Qnew[k] - Qold[k])
-            if cmode != NO_CAVITY:
-                _recurse_terms(w_e[p], w_g[p], w_yu[k], pt[k, CV_QU] - pt[k, CV_QUO])
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        gain = p_uf[p, 1]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        # Q_u of the last step; the end point's as step 4 of advance sets it again
+        _copy(qu_all[lo:hi + 1], quo_all[lo:hi + 1], hi + 1 - lo)
+        for c0 in range(lo, hi, CHUNK):
+            c1 = min(c0 + CHUNK, hi)
+            n = c1 - c0
+            _characteristics(b, r, rl, H[c0 - 1:c1 - 1], H[c0 + 1:c1 + 1], Q[c0 - 1:c1 - 1],
+                             quo_all[c0 + 1:c1 + 1], cp, cm, n)
+            if weighting:
+                _weighting_feet(gain, w_y[last, c0 - 1:c1 - 1], w_yu[last, c0 + 1:c1 + 1], cp,
+                                cm, n)
+            h_out = Hn[c0:c1]
+            q_out = Qn[c0:c1]
+            qu_out = qu_all[c0:c1]
+            hv = pt[CV_HV, c0:c1]
+            vol = pt[CV_VOL, c0:c1]
+            rate = pt[CV_RATE, c0:c1]
+            if cmode == DVCM:
+                _as_liquid(cp, cm, bb, h_out, q_out, qu_out, n)
+                for k in range(n):  # a liquid section keeps ∀ = rate = 0 and its largest ∀
+                    if vol[k] > 0.0 or h_out[k] < hv[k]:
+                        hp, qu, qp, v, rt = dvcm_section(cp[k], cm[k], bb, hv[k], vol[k],
+                                                         rate[k], psi, dt)
+                        h_out[k] = hp
+                        q_out[k] = qp
+                        qu_out[k] = qu
+                        vol[k] = v
+                        rate[k] = rt
+                        if v > pt[CV_MAX, c0 + k]:
+                            pt[CV_MAX, c0 + k] = v
+                        if v > pt[CV_VT, c0 + k]:
+                            pt_t[c0 + k] += 1
+            else:
+                _dgcm_sections(cp, cm, bb, hv, pt[CV_C3, c0:c1], vol, rate, psi, dt, h_out,
+                               q_out, qu_out, n)
+                _cavity_tally(vol, pt[CV_MAX, c0:c1], pt[CV_VT, c0:c1], pt_t[c0:c1], n)
+            _envelope(h_out, Hmax[c0:c1], Hmin[c0:c1], n)
 
 
 @njit(cache=True)
-def _recurse_terms(decay, gain, terms, dq):
-    """One recursive step of a point's exponential terms y_j <- e_j·y_j + g_j·ΔQ, their sum
-    kept in the last slot of ``terms``."""
+def _characteristics(b, r, rl, ha, hb, qa, qb, cp, cm, n):
+    """The quasi-steady characteristics' constants CP, CM at ``n`` points from their
+    neighbours' heads and flows (qb: the downstream neighbour's upstream-side flow)."""
+    for k in range(n):
+        a = qa[k]
+        c = qb[k]
+        cp[k] = ha[k] + b * a - (r * abs(a) + rl) * a
+        cm[k] = hb[k] - b * c + (r * abs(c) + rl) * c
+
+
+@njit(cache=True)
+def _weighting_feet(gain, ya, yb, cp, cm, n):
+    """The weighting model's U at the characteristics' feet, added to CP and CM."""
+    for k in range(n):
+        cp[k] -= gain * ya[k]
+        cm[k] += gain * yb[k]
+
+
+@njit(cache=True)
+def _as_liquid(cp, cm, bb, h_out, q_out, qu_out, n):
+    """Liquid sections: H = (CP + CM)/2, Q = Q_u = (CP - CM)/(2B)."""
+    for k in range(n):
+        h_out[k] = 0.5 * (cp[k] + cm[k])
+        q = 0.5 * (cp[k] - cm[k]) / bb
+        q_out[k] = q
+        qu_out[k] = q
+
+
+@njit(cache=True, error_model="numpy")
+def _dgcm_sections(cp, cm, bb, hv, c3, vol, rate, psi, dt, h_out, q_out, qu_out, n):
+    """DGCM sections (:func:`hydronet.elements.cavity.dgcm_section`)."""
+    for k in range(n):
+        hp, qu, qp, v, rt = _dgcm_section_np(cp[k], cm[k], bb, hv[k], c3[k], vol[k], rate[k],
+                                             psi, dt)
+        h_out[k] = hp
+        q_out[k] = qp
+        qu_out[k] = qu
+        vol[k] = v
+        rate[k] = rt
+
+
+@njit(cache=True)
+def _cavity_tally(vol, vol_max, vol_vapour, steps, n):
+    """Largest volume and steps at vapour of ``n`` sections."""
+    for k in range(n):
+        vol_max[k] = max(vol_max[k], vol[k])
+        steps[k] += 1 if vol[k] > vol_vapour[k] else 0
+
+
+@njit(cache=True)
+def _envelope(h, h_max, h_min, n):
+    """Head envelope of ``n`` points."""
+    for k in range(n):
+        h_max[k] = max(h_max[k], h[k])
+        h_min[k] = min(h_min[k], h[k])
+
+
+@njit(cache=True)
+def _copy(a, out, n):
+    for k in range(n):
+        out[k] = a[k]
+
+
+@njit(cache=True)
+def weighting_update(cmode, p_off, Qnew, Qold, w_e, w_g, w_y, w_yu, pt):
+    """Advance every point's weighting-function terms by the step's flow change (with a
+    cavity model also those of the upstream-side flow)."""
+    dq = np.empty(CHUNK)
+    total = np.empty(CHUNK)
+    for p in range(p_off.shape[0] - 1):
+        _recurse_terms(w_e[p], w_g[p], w_y, Qnew, Qold, p_off[p], p_off[p + 1], dq, total)
+        if cmode != NO_CAVITY:
+            _recurse_terms(w_e[p], w_g[p], w_yu, pt[CV_QU], pt[CV_QUO], p_off[p],
+                           p_off[p + 1], dq, total)
+
+
+@njit(cache=True)
+def _recurse_terms(decay, gain, terms, q_new, q_old, k0, k1, dq, total):
+    """One recursive step y_j <- e_j·y_j + g_j·ΔQ of the exponential terms (rows of
+    ``terms``) of points k0 .. k1 - 1, their sum (from the first term on) in the last row;
+    a chunk of points at a time, term by term (``dq``, ``total``: scratch rows)."""
     n_terms = decay.shape[0]
-    total = 0.0
-    for j in range(n_terms):
-        y = decay[j] * terms[j] + gain[j] * dq
-        terms[j] = y
-        total += y
-    terms[n_terms] = total
+    for c0 in range(k0, k1, CHUNK):
+        c1 = min(c0 + CHUNK, k1)
+        n = c1 - c0
+        _change(q_new[c0:c1], q_old[c0:c1], dq, total, n)
+        for j in range(n_terms):
+            _term_step(decay[j], gain[j], terms[j, c0:c1], dq, total, n)
+        _copy(total, terms[n_terms, c0:c1], n)
+
+
+@njit(cache=True)
+def _change(q_new, q_old, dq, total, n):
+    for k in range(n):
+        dq[k] = q_new[k] - q_old[k]
+        total[k] = 0.0
+
+
+@njit(cache=True)
+def _term_step(decay, gain, y, dq, total, n):
+    for k in range(n):
+        v = decay * y[k] + gain * dq[k]
+        y[k] = v
+        total[k] += v
 
 
 @njit(cache=True)

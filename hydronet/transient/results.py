@@ -255,11 +255,11 @@ def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.Dat
     pipe_of, along = _points_of(off)
     interior = (along > 0) & (along < n_of(off)[pipe_of])
     inner = n > 1
-    vol = np.where(interior, a["pt"][:, K.CV_MAX], -np.inf)
+    vol = np.where(interior, a["pt"][K.CV_MAX], -np.inf)
     steps = np.where(interior, a["pt_t"], np.iinfo(np.int64).min)
     j_vol = _first_max(vol, off)[rows]
     j_steps = _first_max(steps, off)[rows]
-    cmax = np.where(inner, a["pt"][k0 + j_vol, K.CV_MAX], 0.0)
+    cmax = np.where(inner, a["pt"][K.CV_MAX, k0 + j_vol], 0.0)
     tv = np.where(inner, a["pt_t"][k0 + j_steps] * dt, 0.0)
     pipe_env["cavity_max"] = cmax
     pipe_env["x_cavity_max"] = np.where(inner, _position(j_vol, n, length), 0.0)
