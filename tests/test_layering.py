@@ -26,8 +26,10 @@ KNOWN_UPWARD = {
     ("hydronet.optimise.driver", "hydronet.report.optimise_plots"),
 }
 # The frequency view uses the element laws and the network, not the transient's internals;
-# still to be removed: it assembles the transient model to reuse its coefficients.
+# still to be removed: it assembles the transient model to reuse its coefficients, and the
+# stability search asks the transient's grid which frequencies a run would carry.
 KNOWN_FREQUENCY_ON_TRANSIENT = {
+    ("hydronet.frequency.stability", "hydronet.transient.grid"),
     ("hydronet.frequency.admittance", "hydronet.transient"),
     ("hydronet.frequency.admittance", "hydronet.transient.kernels"),
     ("hydronet.frequency.admittance", "hydronet.transient.assemble"),
