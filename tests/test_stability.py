@@ -35,6 +35,29 @@ def _line(**overrides):
     return net
 
 
+def _bench(tmp_path, state):
+    """The first design on a bench that holds the line's steady port pressures: 5 cm
+    connections to two reservoirs at the heads of ``state``'s valve nodes."""
+    path = write_inp(tmp_path, "bench", f"""
+[JUNCTIONS]
+J5  0  0
+J6  0  0
+[RESERVOIRS]
+R_IN   {state.head['J5'] + 0.001:.4f}
+R_OUT  {state.head['J6'] - 0.001:.4f}
+[PIPES]
+P_IN   R_IN  J5     0.05  50  0.05  0  Open
+P_OUT  J6    R_OUT  0.05  50  0.05  0  Open
+[VALVES]
+V_PILOT  J5  J6  50  FCV  8.33  0
+[TAGS]
+LINK  V_PILOT  pilot-fcv-dn50
+""")
+    net = hydronet.load(path)
+    net.cards["V_PILOT"] = net.cards["V_PILOT"].with_overrides(UNSTABLE_DESIGN, "test")
+    return net
+
+
 def _growth_in_moc(net, t0=0.15, t1=0.5):
     """Frequency [Hz] and growth rate [1/s] of the valve-flow oscillation that a 1 cm
     inlet-head blip starts (zero crossings and a log-linear fit of the peaks in the
@@ -76,24 +99,7 @@ def test_stable_on_its_test_bench_unstable_on_the_line(tmp_path):
     valve's apparent compliance falls in that band is driven.)"""
     line = _line()
     state = hydronet.steady(line)
-    bench = write_inp(tmp_path, "bench", f"""
-[JUNCTIONS]
-J5  0  0
-J6  0  0
-[RESERVOIRS]
-R_IN   {state.head['J5'] + 0.001:.4f}
-R_OUT  {state.head['J6'] - 0.001:.4f}
-[PIPES]
-P_IN   R_IN  J5     0.05  50  0.05  0  Open
-P_OUT  J6    R_OUT  0.05  50  0.05  0  Open
-[VALVES]
-V_PILOT  J5  J6  50  FCV  8.33  0
-[TAGS]
-LINK  V_PILOT  pilot-fcv-dn50
-""")
-    bench_net = hydronet.load(bench)
-    bench_net.cards["V_PILOT"] = bench_net.cards["V_PILOT"].with_overrides(UNSTABLE_DESIGN,
-                                                                           "test")
+    bench_net = _bench(tmp_path, state)
     on_bench = stability(bench_net, "V_PILOT", fmax=VALVE_LOOP_FMAX)
     on_line = stability(line, "V_PILOT", steady_state=state, fmax=VALVE_LOOP_FMAX)
     assert on_bench.stable and not on_line.stable
@@ -157,23 +163,7 @@ def test_argument_principle_count_survives_a_network_resonance(tmp_path):
 
     line = _line()
     state = hydronet.steady(line)
-    path = write_inp(tmp_path, "bench", f"""
-[JUNCTIONS]
-J5  0  0
-J6  0  0
-[RESERVOIRS]
-R_IN   {state.head['J5'] + 0.001:.4f}
-R_OUT  {state.head['J6'] - 0.001:.4f}
-[PIPES]
-P_IN   R_IN  J5     0.05  50  0.05  0  Open
-P_OUT  J6    R_OUT  0.05  50  0.05  0  Open
-[VALVES]
-V_PILOT  J5  J6  50  FCV  8.33  0
-[TAGS]
-LINK  V_PILOT  pilot-fcv-dn50
-""")
-    bench = hydronet.load(path)
-    bench.cards["V_PILOT"] = bench.cards["V_PILOT"].with_overrides(UNSTABLE_DESIGN, "test")
+    bench = _bench(tmp_path, state)
     rest_state = hydronet.steady(bench)
     card = bench.cards["V_PILOT"]
     par = pv.parameters(card.model, card.params)
