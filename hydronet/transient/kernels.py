@@ -815,6 +815,7 @@ def advance(step0, n_steps, dt,
 # taken in chunks of CHUNK, whose scratch rows stay in the L1 cache.
 
 CHUNK = 512  # points per chunk of the cavity and weighting kernels
+SHORT = 32  # interior points below which a pipe's cavity sections are taken point by point
 # the DGCM law with numpy's division semantics (a zero divisor gives inf or NaN, as the
 # engine's BAD_HEAD check then reports, instead of raising): a loop calling it vectorises
 _dgcm_section_np = njit(error_model="numpy")(dgcm_section.py_func)
@@ -997,7 +998,9 @@ def _cavity_interiors(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn
                       p_uf, w_y, w_yu, pt, pt_t):
     """Interior points with a cavity model and quasi-steady or weighting friction, a chunk
     of points at a time in passes that vectorise: the characteristics, the sections (DVCM:
-    as liquid, then the few at or below vapour by :func:`dvcm_section`), the envelopes."""
+    as liquid, then the few at or below vapour by :func:`dvcm_section`), the envelopes. A
+    pipe of fewer than SHORT interior points is taken point by point (the same
+    arithmetic, so the results do not depend on the path)."""
     last = w_y.shape[0] - 1
     weighting = fmode == WEIGHTING
     cp = np.empty(CHUNK)
@@ -1012,6 +1015,34 @@ def _cavity_interiors(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn
         gain = p_uf[p, 1]
         lo = p_off[p] + 1
         hi = p_off[p + 1] - 1
+        if hi - lo < SHORT:  # too few points to repay the passes: point after point,
+            for k in range(lo, hi):  # the same arithmetic
+                qa = Q[k - 1]
+                qb = pt[CV_QU, k + 1]
+                pt[CV_QUO, k] = pt[CV_QU, k]
+                c_p = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
+                c_m = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
+                if weighting:
+                    c_p -= gain * w_y[last, k - 1]
+                    c_m += gain * w_yu[last, k + 1]
+                if cmode == DVCM:
+                    hp, qu, qp, v, rt = dvcm_section(c_p, c_m, bb, pt[CV_HV, k], pt[CV_VOL, k],
+                                                     pt[CV_RATE, k], psi, dt)
+                else:
+                    hp, qu, qp, v, rt = _dgcm_section_np(c_p, c_m, bb, pt[CV_HV, k],
+                                                         pt[CV_C3, k], pt[CV_VOL, k],
+                                                         pt[CV_RATE, k], psi, dt)
+                pt[CV_QU, k] = qu
+                pt[CV_VOL, k] = v
+                pt[CV_RATE, k] = rt
+                pt[CV_MAX, k] = max(pt[CV_MAX, k], v)
+                if v > pt[CV_VT, k]:
+                    pt_t[k] += 1
+                Hn[k] = hp
+                Qn[k] = qp
+                Hmax[k] = max(Hmax[k], hp)
+                Hmin[k] = min(Hmin[k], hp)
+            continue
         # Q_u of the last step; the end point's as step 4 of advance sets it again
         _copy(qu_all[lo:hi + 1], quo_all[lo:hi + 1], hi + 1 - lo)
         for c0 in range(lo, hi, CHUNK):
