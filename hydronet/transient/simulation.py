@@ -866,7 +866,8 @@ class Transient:
         links = net.links if self._record_links is None else self._record_links
         pipes = [lid for lid in links if lid in model.pipe_index]
         devs = [lid for lid in links if lid in model.device_index]
-        closed = [lid for lid in links if lid in model.dropped_pipes]
+        dropped = set(model.dropped_pipes)
+        closed = [lid for lid in links if lid in dropped]
         rows = n_steps // self.record_every + 1
         a = model.arrays
         node_idx = np.array([model.node_index[n] for n in nodes], np.int64)
