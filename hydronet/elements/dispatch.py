@@ -57,10 +57,15 @@ def is_dynamic(kind):
 
 
 @njit(cache=True, inline="always")
-def pre_step(d, t, devices):
-    """Device ``d``'s own per-step update at time ``t`` [s] before the cluster solve
+def pre_step(t, devices):
+    """Every device's own per-step update at time ``t`` [s] before the cluster solves
     (after its opening schedule): a check valve's disc travelling shut, a pump's trip, a
-    turbine's load rejection (its generator breaker opens)."""
+    turbine's load rejection (its generator breaker opens).
+
+    The loop over the devices is here, not in the caller: a family (``devices``) passed
+    to a compiled function is reference-counted field by field on every call (numba does
+    not prune those counts in a function this size), so the engine hands it over once
+    per step, not once per device."""
     devices_cstart = devices.cstart
     devices_ctime = devices.ctime
     devices_cvs = devices.cvs
@@ -70,60 +75,98 @@ def pre_step(d, t, devices):
     devices_trip_t = devices.trip_t
     devices_tripped = devices.tripped
     devices_type = devices.type
-    kind = devices_type[d]
-    if kind == CHECK and devices_cstart[d] < np.inf:  # a disc travelling shut
-        tau = 1.0 - (t - devices_cstart[d]) / devices_ctime[d]
-        if tau <= 0.0:
-            devices_cvs[d] = 0
-            devices_cstart[d] = np.inf
-            devices_k[d] = valve.resistance(1.0, devices_kfull[d], devices_koff[d])
-        else:
-            devices_k[d] = valve.resistance(tau, devices_kfull[d], devices_koff[d])
-    elif kind in (PUMP, TURBINE) and devices_tripped[d] == 0 and \
-            t >= devices_trip_t[d]:
-        devices_tripped[d] = 1
+    for d in range(devices_type.shape[0]):
+        kind = devices_type[d]
+        if kind == CHECK and devices_cstart[d] < np.inf:  # a disc travelling shut
+            tau = 1.0 - (t - devices_cstart[d]) / devices_ctime[d]
+            if tau <= 0.0:
+                devices_cvs[d] = 0
+                devices_cstart[d] = np.inf
+                devices_k[d] = valve.resistance(1.0, devices_kfull[d], devices_koff[d])
+            else:
+                devices_k[d] = valve.resistance(tau, devices_kfull[d], devices_koff[d])
+        elif kind in (PUMP, TURBINE) and devices_tripped[d] == 0 and \
+                t >= devices_trip_t[d]:
+            devices_tripped[d] = 1
 
 
-@njit(cache=True, inline="always")
-def rows(d, dt, q, alpha, hu_now, hd_now, hu_given, hd_given, devices):
-    """Device ``d``'s two equations in the cluster Newton at flow ``q`` [m³/s] and speed
-    ratio ``alpha``: (ok, f, df/dH_u, df/dH_d, df/dQ, df/dα, g, dg/dQ, dg/dα, dg/dH_u,
-    dg/dH_d) of its flow equation f and its speed equation g (a trivial α = α_old for all
-    but pumps and turbines; only a turbine's speed depends on the heads).
-    ``hu_given``/``hd_given``: the heads its nodes are held at (NaN: continuity decides)."""
+# slots of a device's row in :func:`cluster_rows`' output: its flow equation f and its
+# speed equation g with their derivatives (d/dH_u, d/dH_d, d/dQ, d/dα)
+ROW_F, ROW_FU, ROW_FD, ROW_FQ, ROW_FA, ROW_G, ROW_GQ, ROW_GA, ROW_GU, ROW_GD = range(10)
+N_ROW = 10
+
+
+@njit(cache=True)
+def cluster_rows(devs, nn, dt, x, given, out, devices):
+    """Each device ``devs[j]``'s two equations in its cluster's Newton into ``out[j]``
+    (slots ROW_*): its flow equation f and its speed equation g (a trivial α = α_old for
+    all but pumps and turbines; only a turbine's speed depends on the heads) with their
+    derivatives, at the cluster's unknowns ``x`` (its ``nn`` node heads [m], then the
+    devices' flows [m³/s], then their speed ratios) and ``given`` (the head [m] each
+    cluster node is held at, NaN: its continuity decides). Returns False if a device has
+    no solution there (a valve held shut between two given heads that differ).
+
+    The loop over the cluster's devices is here, once per Newton iteration, not in the
+    caller once per device: see :func:`pre_step`."""
     devices_HR = devices.HR
     devices_QR = devices.QR
     devices_alpha = devices.alpha
     devices_alpha_set = devices.alpha_set
     devices_beta = devices.beta
+    devices_chart = devices.chart
     devices_cv = devices.cv
     devices_cvs = devices.cvs
     devices_k = devices.k
     devices_kspeed = devices.kspeed
+    devices_ld = devices.ld
+    devices_lu = devices.lu
     devices_suter_wb = devices.suter_wb
     devices_suter_wh = devices.suter_wh
     devices_tab = devices.tab
     devices_tau = devices.tau
-    devices_chart = devices.chart
     devices_tripped = devices.tripped
     devices_type = devices.type
-    closed = devices_cv[d] == 1 and devices_cvs[d] == 0
-    if devices_type[d] == TURBINE:
-        f, fu, fd, fq, fa, g, gq, ga, gu, gd = turbine.rows(
-            q, alpha, hu_now, hd_now, devices_tau[d], devices_tripped[d] == 1,
-            devices_alpha[d], devices_beta[d], devices_alpha_set[d], devices_QR[d],
-            devices_HR[d], devices_kspeed[d], devices_chart, devices_tab[d], dt)
-        return True, f, fu, fd, fq, fa, g, gq, ga, gu, gd
-    if devices_type[d] == PUMP:
-        f, fu, fd, fq, fa, g, gq, ga = pump.rows(
-            q, alpha, hu_now, hd_now, closed, devices_tripped[d] == 1, devices_alpha[d],
-            devices_beta[d], devices_alpha_set[d], devices_QR[d], devices_HR[d],
-            devices_kspeed[d], devices_suter_wh, devices_suter_wb, devices_tab[d], dt)
-        return True, f, fu, fd, fq, fa, g, gq, ga, 0.0, 0.0
-    # valves, check valves and pilot valves (an orifice of the resistance of their step)
-    ok, f, fu, fd, fq = valve.flow_row(devices_k[d], q, hu_now, hd_now, hu_given, hd_given,
-                                       closed)
-    return ok, f, fu, fd, fq, 0.0, alpha - devices_alpha[d], 0.0, 1.0, 0.0, 0.0
+    nd = devs.shape[0]
+    for j in range(nd):
+        d = devs[j]
+        q = x[nn + j]
+        alpha = x[nn + nd + j]
+        hu = x[devices_lu[d]]
+        hd = x[devices_ld[d]]
+        closed = devices_cv[d] == 1 and devices_cvs[d] == 0
+        gu = 0.0
+        gd = 0.0
+        if devices_type[d] == TURBINE:
+            f, fu, fd, fq, fa, g, gq, ga, gu, gd = turbine.rows(
+                q, alpha, hu, hd, devices_tau[d], devices_tripped[d] == 1,
+                devices_alpha[d], devices_beta[d], devices_alpha_set[d], devices_QR[d],
+                devices_HR[d], devices_kspeed[d], devices_chart, devices_tab[d], dt)
+        elif devices_type[d] == PUMP:
+            f, fu, fd, fq, fa, g, gq, ga = pump.rows(
+                q, alpha, hu, hd, closed, devices_tripped[d] == 1, devices_alpha[d],
+                devices_beta[d], devices_alpha_set[d], devices_QR[d], devices_HR[d],
+                devices_kspeed[d], devices_suter_wh, devices_suter_wb, devices_tab[d], dt)
+        else:  # valves, check valves and pilot valves: an orifice of their step's resistance
+            ok, f, fu, fd, fq = valve.flow_row(devices_k[d], q, hu, hd,
+                                               given[devices_lu[d]], given[devices_ld[d]],
+                                               closed)
+            if not ok:
+                return False
+            fa = 0.0
+            g = alpha - devices_alpha[d]
+            gq = 0.0
+            ga = 1.0
+        out[j, ROW_F] = f
+        out[j, ROW_FU] = fu
+        out[j, ROW_FD] = fd
+        out[j, ROW_FQ] = fq
+        out[j, ROW_FA] = fa
+        out[j, ROW_G] = g
+        out[j, ROW_GQ] = gq
+        out[j, ROW_GA] = ga
+        out[j, ROW_GU] = gu
+        out[j, ROW_GD] = gd
+    return True
 
 
 @njit(cache=True, inline="always")
@@ -153,9 +196,10 @@ def reopen(d, devices):
 
 
 @njit(cache=True, inline="always")
-def commit(d, devices, heads):
-    """Device ``d``'s state after the step (``heads``: the engine nodes' heads [m]): a
-    tripped pump's torque at its new speed, a turbine's at its new speed and head."""
+def commit(devices, heads):
+    """Every device's state after the step (``heads``: the engine nodes' heads [m]): a
+    tripped pump's torque at its new speed, a turbine's at its new speed and head (the
+    loop here for the reason :func:`pre_step` gives)."""
     devices_Q = devices.Q
     devices_QR = devices.QR
     devices_alpha = devices.alpha
@@ -164,13 +208,20 @@ def commit(d, devices, heads):
     devices_tab = devices.tab
     devices_tripped = devices.tripped
     devices_type = devices.type
-    if devices_type[d] == PUMP and devices_tripped[d] == 1:
-        devices_beta[d] = pump.pump_torque(devices_alpha[d], devices_Q[d] / devices_QR[d],
-                                           devices_suter_wb, devices_tab[d])[0]
-    elif devices_type[d] == TURBINE:
-        devices_beta[d] = turbine.torque(devices_alpha[d], heads[devices.nu[d]],
-                                         heads[devices.nd[d]], devices.tau[d],
-                                         devices.HR[d], devices.chart, devices.tab[d])
+    devices_nu = devices.nu
+    devices_nd = devices.nd
+    devices_tau = devices.tau
+    devices_HR = devices.HR
+    devices_chart = devices.chart
+    for d in range(devices_type.shape[0]):
+        if devices_type[d] == PUMP and devices_tripped[d] == 1:
+            devices_beta[d] = pump.pump_torque(devices_alpha[d],
+                                               devices_Q[d] / devices_QR[d],
+                                               devices_suter_wb, devices_tab[d])[0]
+        elif devices_type[d] == TURBINE:
+            devices_beta[d] = turbine.torque(devices_alpha[d], heads[devices_nu[d]],
+                                             heads[devices_nd[d]], devices_tau[d],
+                                             devices_HR[d], devices_chart, devices_tab[d])
 
 
 # ---------------------------------------------------------------- surge devices at nodes

@@ -165,7 +165,10 @@ class Scratch(NamedTuple):
     sd_lo: np.ndarray  # (size) bracket of a surge-device node's head [m]
     sd_hi: np.ndarray
     h_cut: np.ndarray  # (size) the head a pocket's first node is held at [m] (NaN: none)
+    given: np.ndarray  # (size) the head a cluster node is held at in place of its
+    #                    continuity [m] (NaN: its continuity decides), set once per pass
     group: np.ndarray  # int64 (size) pocket label of each cluster node (-1: none)
+    rows: np.ndarray  # (size, dispatch.N_ROW) each cluster device's two Newton rows
     h_save: np.ndarray  # (size) a cluster's heads before its solve [m]
     al_save: np.ndarray  # (size) its devices' speed ratios before its solve
     n_pocket: np.ndarray  # (nodes) head of a pocket at a shut pilot valve's port [m], NaN
@@ -180,18 +183,19 @@ def scratch_for(size, n_nodes, z):
     """Work arrays for :func:`advance`: ``size`` the largest cluster's unknowns, ``z`` the
     pilot valves' state rows (fields in :class:`Scratch` order)."""
     return Scratch(np.zeros((size, size)), np.zeros(size), np.zeros(size), np.zeros(size),
-                   np.zeros(size), np.zeros(size), np.zeros(size, np.int64), np.zeros(size),
+                   np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(size, np.int64),
+                   np.zeros((size, dispatch.N_ROW)), np.zeros(size),
                    np.zeros(size), np.full(n_nodes, np.nan),
                    np.zeros(z.shape[1]), np.zeros(z.shape[1]), np.empty_like(z),
                    np.empty((z.shape[0], 2)))
 
 
 @njit(cache=True, inline="always")
-def _pipeless(g, cmode, nodes, surge, nv):
-    """True if junction ``g`` stores nothing: no pipe, no surge device, no cavity."""
-    nodes_S = nodes.S
-    nodes_type = nodes.type
-    surge_at_node = surge.at_node
+def _pipeless(g, cmode, nodes_type, nodes_S, surge_at_node, nv):
+    """True if junction ``g`` stores nothing: no pipe, no surge device, no cavity.
+
+    (Arrays, not the engine's families: a family passed to a function is reference-counted
+    field by field on every call, and this runs per node per pass.)"""
     if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0:
         return False
     if cmode == DVCM and nv[g, NV_FIX] > 0.0:
@@ -229,6 +233,9 @@ def _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
     cl_noff = cl.noff
     devices_ld = devices.ld
     devices_lu = devices.lu
+    nodes_S = nodes.S
+    nodes_type = nodes.type
+    surge_at_node = surge.at_node
     n0 = cl_noff[c]
     nn = cl_noff[c + 1] - n0
     d0 = cl_doff[c]
@@ -236,7 +243,7 @@ def _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
     any_pipeless = False
     for i in range(nn):
         group[i] = -1
-        if _pipeless(cl_nodes[n0 + i], cmode, nodes, surge, nv):
+        if _pipeless(cl_nodes[n0 + i], cmode, nodes_type, nodes_S, surge_at_node, nv):
             group[i] = i
             any_pipeless = True
     if not any_pipeless:
@@ -268,32 +275,32 @@ def _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
 
 
 @njit(cache=True, inline="always")
-def _given_head(i, g, cmode, nodes, nv, h_cut):
-    """The head [m] cluster node ``i`` (network node ``g``) is held at in place of its
-    continuity (a reservoir's, a tank's at its top, a DVCM cavity's vapour head, a pocket's
-    cut-off head), as :func:`solve_cluster`'s node rows hold it; NaN for a node whose
-    continuity decides."""
+def _given_heads(c, cmode, cl, nodes, nv, h_cut, given):
+    """The head [m] each node ``i`` of cluster ``c`` is held at in place of its continuity
+    (a reservoir's, a tank's at its top or admitting air, a DVCM cavity's vapour head, a
+    pocket's cut-off head ``h_cut``) into ``given[i]``, as :func:`solve_cluster`'s node
+    rows hold it; NaN where the node's continuity decides, and only there do its devices'
+    flows enter a continuity row. Set once per pass (``h_cut``, ``Nodes.lim`` and the
+    cavities change only between passes), not per device and Newton iteration."""
+    cl_nodes = cl.nodes
+    cl_noff = cl.noff
     nodes_Hres = nodes.Hres
+    nodes_h_hi = nodes.h_hi
+    nodes_h_lo = nodes.h_lo
+    nodes_lim = nodes.lim
     nodes_type = nodes.type
-    if nodes_type[g] == RESERVOIR:
-        return nodes_Hres[g]
-    if nodes_type[g] == TANK:
-        lim = nodes.lim[g]
-        return nodes.h_hi[g] if lim == 1 else nodes.h_lo[g] if lim == -2 else np.nan
-    if cmode == DVCM and nv[g, NV_FIX] > 0.0:
-        return nv[g, NV_HV]
-    return h_cut[i]
-
-
-@njit(cache=True, inline="always")
-def _continuity_holds(g, i, cmode, nodes, nv, h_cut):
-    """Whether cluster node ``i`` (network node ``g``) has a continuity row that its
-    devices' flows enter (not a reservoir, a tank at its top or admitting air, a pinned
-    cavity or a pocket's held node)."""
-    nodes_type = nodes.type
-    return nodes_type[g] != RESERVOIR and np.isnan(h_cut[i]) and not (
-        cmode == DVCM and nv[g, NV_FIX] > 0.0) and not (
-        nodes_type[g] == TANK and (nodes.lim[g] == 1 or nodes.lim[g] == -2))
+    n0 = cl_noff[c]
+    for i in range(cl_noff[c + 1] - n0):
+        g = cl_nodes[n0 + i]
+        if nodes_type[g] == RESERVOIR:
+            given[i] = nodes_Hres[g]
+        elif nodes_type[g] == TANK:
+            lim = nodes_lim[g]
+            given[i] = nodes_h_hi[g] if lim == 1 else nodes_h_lo[g] if lim == -2 else np.nan
+        elif cmode == DVCM and nv[g, NV_FIX] > 0.0:
+            given[i] = nv[g, NV_HV]
+        else:
+            given[i] = h_cut[i]
 
 
 @njit(cache=True, inline="always")
@@ -411,7 +418,7 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
 
     Unknowns: the head of every cluster node, then every device's flow, then every
     device's speed ratio (a trivial identity for non-pumps); each device's two equations
-    come from its kind (``elements.dispatch.rows``). Returns True on convergence.
+    come from its kind (``elements.dispatch.cluster_rows``). Returns True on convergence.
     With a cavity model: a junction pinned at vapour (DVCM, nv[g, NV_FIX]) is held at its
     vapour head; a DGCM junction's free gas adds (C3/(H - H_v) - E)/(ψ dt) to its
     continuity. A junction with a surge device loses the device's flow; its head is kept
@@ -471,14 +478,18 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     sd_lo = s_sd_lo
     sd_hi = s_sd_hi
     h_cut = s_h_cut
+    given = s.given
+    rows = s.rows
     group = s_group
     n0 = cl_noff[c]
     nn = cl_noff[c + 1] - n0
     d0 = cl_doff[c]
     nd = cl_doff[c + 1] - d0
     n = nn + 2 * nd
+    has_tank = False
     for i in range(nn):
         x[i] = nodes_H[cl_nodes[n0 + i]]
+        has_tank = has_tank or nodes_type[cl_nodes[n0 + i]] == TANK
     for j in range(nd):
         d = cl_devs[d0 + j]
         x[nn + j] = devices_Q[d]
@@ -502,6 +513,7 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                 if group[i] >= 0:
                     g = cl_nodes[n0 + i]
                     h_cut[group[i]] = cut_off_head(h_cut[group[i]], nodes_ko[g], nodes_z[g])
+        _given_heads(c, cmode, cl, nodes, nv, h_cut, given)
         for _it in range(60):
             for i in range(n):
                 f[i] = 0.0
@@ -538,37 +550,32 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                         ee = nv[g, NV_VOL] + dt * (1.0 - psi) * nv[g, NV_RATE]
                         f[i] += (nv[g, NV_C3] / y - ee) / pdt
                         a[i, i] -= nv[g, NV_C3] / (y * y * pdt)
+            if not dispatch.cluster_rows(cl_devs[d0:d0 + nd], nn, dt, x, given, rows,
+                                         devices):
+                return False
             for j in range(nd):
                 d = cl_devs[d0 + j]
                 iu = devices_lu[d]
                 idn = devices_ld[d]
-                gu = cl_nodes[n0 + iu]
-                gd = cl_nodes[n0 + idn]
                 rq = nn + j
                 ra = nn + nd + j
                 q = x[rq]
-                if _continuity_holds(gu, iu, cmode, nodes, nv, h_cut):
+                if np.isnan(given[iu]):  # the node's continuity decides: the flow enters
                     f[iu] -= q
                     a[iu, rq] -= 1.0
-                if _continuity_holds(gd, idn, cmode, nodes, nv, h_cut):
+                if np.isnan(given[idn]):
                     f[idn] += q
                     a[idn, rq] += 1.0
-                ok, fq, fu, fd, fqq, fa, g_, gq, ga, gu, gdn = dispatch.rows(
-                    d, dt, q, x[ra], x[iu], x[idn],
-                    _given_head(iu, gu, cmode, nodes, nv, h_cut),
-                    _given_head(idn, gd, cmode, nodes, nv, h_cut), devices)
-                if not ok:
-                    return False
-                f[rq] = fq
-                a[rq, iu] += fu
-                a[rq, idn] += fd
-                a[rq, rq] = fqq
-                a[rq, ra] = fa
-                f[ra] = g_
-                a[ra, rq] = gq
-                a[ra, ra] = ga
-                a[ra, iu] += gu
-                a[ra, idn] += gdn
+                f[rq] = rows[j, dispatch.ROW_F]
+                a[rq, iu] += rows[j, dispatch.ROW_FU]
+                a[rq, idn] += rows[j, dispatch.ROW_FD]
+                a[rq, rq] = rows[j, dispatch.ROW_FQ]
+                a[rq, ra] = rows[j, dispatch.ROW_FA]
+                f[ra] = rows[j, dispatch.ROW_G]
+                a[ra, rq] = rows[j, dispatch.ROW_GQ]
+                a[ra, ra] = rows[j, dispatch.ROW_GA]
+                a[ra, iu] += rows[j, dispatch.ROW_GU]
+                a[ra, idn] += rows[j, dispatch.ROW_GD]
             for i in range(nn):  # a device node's continuity falls with its head: bracket it
                 if surge_at_node[cl_nodes[n0 + i]] >= 0:
                     if f[i] > 0.0:
@@ -627,7 +634,8 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                 if drive > 1e-9:
                     dispatch.reopen(d, devices)
                     changed = True
-        changed = _tank_limits_switch(c, dt, cl, nodes, devices, x) or changed
+        if has_tank:
+            changed = _tank_limits_switch(c, dt, cl, nodes, devices, x) or changed
         if not changed:
             break
     for i in range(nn):
@@ -831,39 +839,47 @@ def _restore_cluster(c, cl, nodes, devices, s):
         devices_alpha[cl_devs[cl_doff[c] + j]] = s_al_save[j]
 
 
-@njit(cache=True, inline="always")
-def _solve_cluster_coupled(c, t, dt, nodes, devices, cl, surge, models, pilots, s):
-    """Solve cluster ``c``, iterating it with its dynamic devices and its cavities."""
+@njit(cache=True)
+def _solve_clusters(t, dt, nodes, devices, cl, surge, models, pilots, s):
+    """Solve every device cluster for the step ending at ``t`` [s], each iterated with
+    its dynamic devices and its cavities; returns the first cluster that did not
+    converge, -1 if all did. (One call per step, the loop over clusters inside: a family
+    passed to a compiled function is reference-counted field by field on each call.)"""
+    cl_nodes = cl.nodes
     cl_noff = cl.noff
     models_mode = models.mode
+    nodes_type = nodes.type
     pilots_z = pilots.z
     cmode = models_mode[1]
     dynamic = pilots_z.shape[0] > 0
-    if cmode == DVCM or dynamic:  # the cluster may be solved again: keep its state
-        _save_cluster(c, cl, nodes, devices, s)
-    ok = solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s)
-    if ok and dynamic and dynamic_in_cluster(c, cl, devices):
-        for _it in range(PILOT_COUPLING_ITERATIONS):
-            if recouple_dynamic(c, dt, nodes, devices, pilots, cl, s):
-                break
-            ok = solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s)
-            if not ok:
-                break
-    if ok and cmode != NO_CAVITY:
-        for _pass in range(2 * (cl_noff[c + 1] - cl_noff[c]) + 2):
-            if cmode == DGCM or not cavity_cluster(c, dt, cl, nodes, devices, models, False):
-                break
-            _restore_cluster(c, cl, nodes, devices, s)
-            ok = solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s)
-            if not ok:
-                break
-        if ok:
-            cavity_cluster(c, dt, cl, nodes, devices, models, True)
-    if ok:
+    for c in range(cl_noff.shape[0] - 1):
+        if cmode == DVCM or dynamic:  # the cluster may be solved again: keep its state
+            _save_cluster(c, cl, nodes, devices, s)
+        ok = solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s)
+        if ok and dynamic and dynamic_in_cluster(c, cl, devices):
+            for _it in range(PILOT_COUPLING_ITERATIONS):
+                if recouple_dynamic(c, dt, nodes, devices, pilots, cl, s):
+                    break
+                ok = solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s)
+                if not ok:
+                    break
+        if ok and cmode != NO_CAVITY:
+            for _pass in range(2 * (cl_noff[c + 1] - cl_noff[c]) + 2):
+                if cmode == DGCM or not cavity_cluster(c, dt, cl, nodes, devices, models,
+                                                       False):
+                    break
+                _restore_cluster(c, cl, nodes, devices, s)
+                ok = solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s)
+                if not ok:
+                    break
+            if ok:
+                cavity_cluster(c, dt, cl, nodes, devices, models, True)
+        if not ok:
+            return c
         for k in range(cl_noff[c], cl_noff[c + 1]):
-            if nodes.type[cl.nodes[k]] == TANK:
-                _tank_tally(cl.nodes[k], dt, nodes)
-    return ok
+            if nodes_type[cl_nodes[k]] == TANK:
+                _tank_tally(cl_nodes[k], dt, nodes)
+    return -1
 
 
 @njit(cache=True, inline="always")
@@ -905,7 +921,8 @@ def _inputs(t, nodes, devices, sc):
         if devices_tau_sched[d] >= 0:
             devices_tau[d] = schedule_value(devices_tau_sched[d], t, sc_off, sc_t, sc_v)
             devices_k[d] = resistance(devices_tau[d], devices_kfull[d], devices_koff[d])
-        dispatch.pre_step(d, t, devices)
+    dispatch.pre_step(t, devices)  # after the openings: a check valve's disc overrides
+    for d in range(devices_type.shape[0]):
         if devices_speed_sched[d] >= 0:
             devices_alpha_set[d] = schedule_value(devices_speed_sched[d], t, sc_off, sc_t,
                                                   sc_v)
@@ -1058,7 +1075,6 @@ def advance(step0, n_steps, dt, e, err):
     nodes_Cn = nodes.Cn
     nodes_H = nodes.H
     nodes_type = nodes.type
-    devices_type = devices.type
     models_mode = models.mode
     models_nv = models.nv
     models_nv_t = models.nv_t
@@ -1077,7 +1093,6 @@ def advance(step0, n_steps, dt, e, err):
     p_off = pipes_off
     n_nodes = nodes_type.shape[0]
     n_pipes = p_off.shape[0] - 1
-    n_clusters = e_clusters.noff.shape[0] - 1
     s = scratch_for(e_clusters.size, n_nodes, e_pilots.z)
     H = pts_H
     Q = pts_Q
@@ -1126,18 +1141,16 @@ def advance(step0, n_steps, dt, e, err):
                              models_w_yu, pt, models_pt_t)
         # 3. nodes
         _pipe_nodes(dt, nodes, models, e_surge)
-        for c in range(n_clusters):
-            if not _solve_cluster_coupled(c, t, dt, nodes, devices, e_clusters, e_surge,
-                                          models, e_pilots, s):
-                err[0] = NO_CONVERGENCE
-                err[1] = step
-                err[2] = c
-                if flipped:
-                    H[:] = Ha
-                    Q[:] = Qa
-                return NO_CONVERGENCE
-        for d in range(devices_type.shape[0]):
-            dispatch.commit(d, devices, nodes_H)
+        c = _solve_clusters(t, dt, nodes, devices, e_clusters, e_surge, models, e_pilots, s)
+        if c >= 0:
+            err[0] = NO_CONVERGENCE
+            err[1] = step
+            err[2] = c
+            if flipped:
+                H[:] = Ha
+                Q[:] = Qa
+            return NO_CONVERGENCE
+        dispatch.commit(devices, nodes_H)
         sg = e_surge
         for m in range(sg.kind.shape[0]):
             dispatch.surge_commit(sg.kind[m], nodes_H[sg.node[m]], sg.par[m], sg.st[m], dt)
