@@ -43,12 +43,12 @@ from hydronet.transient.results import events_table
 # How each piece of a Transient's state names the network's elements, for the run on
 # the split network (:func:`on_split`). Every attribute of a Transient is in exactly one
 # of these (tests/test_pipe_profiles.py checks it), so that a new one is not forgotten:
-LINK_FIELDS = frozenset({  # name links: a user pipe becomes its sub-pipes (see on_split)
-    "_valve_moves", "_when", "_inp_controls", "_record_links", "_watched"})
+LINK_FIELDS = frozenset({  # name links: a user pipe becomes its sub-pipes (see on_split);
+    "_events", "_inp_controls", "_record_links", "_watched"})  # an event maps its own
 NODE_FIELDS = frozenset({  # name nodes, "<pipe>@<x>" ones too: the split makes them nodes
-    "_surge", "_demands", "_bursts", "_leaks", "_heads", "_record_nodes"})
+    "_surge", "_record_nodes"})
 OTHER_FIELDS = frozenset({  # name no pipe or node (pumps, turbines, settings, the grid)
-    "_trips", "_rejections", "_speeds", "_steady", "_steady_given", "_given_dt", "_grid",
+    "_steady", "_steady_given", "_given_dt", "_grid",
     "_choice", "_grid_key", "_watch_every", "_inp_unsupported", "_inp_notes", "events",
     "net", "duration", "allow_coarse", "wave_speed_tolerance", "demand_model", "friction",
     "cavitation", "temperature", "gas_fraction", "cavity_psi", "pump_check_valves",
@@ -58,9 +58,8 @@ OTHER_FIELDS = frozenset({  # name no pipe or node (pumps, turbines, settings, t
 def _named_nodes(sim) -> list[str]:
     """Every node the Transient's events, devices, records and triggers name."""
     nodes = [node for node, _, _ in sim._surge]
-    nodes += [*sim._demands, *sim._bursts, *sim._leaks, *sim._heads]
+    nodes += [node for e in sim._events for node in e.nodes()]
     nodes += list(sim._record_nodes or [])
-    nodes += [c.node for c in sim._when if c.node is not None]
     return nodes
 
 
@@ -78,8 +77,9 @@ def device_points(sim, more=()) -> dict[str, set[float]]:
 def on_split(sim, split: pipe_points.Split) -> dict:
     """The LINK_FIELDS of ``sim`` told of the split network: a valve movement or a
     control's valve action on a pipe acts at its end (on its last sub-pipe, where the
-    pipe's inline valve and its valve card sit); a recorded pipe and a pipe's watched
-    limits cover every sub-pipe. (The NODE_FIELDS need no change: the split network has
+    pipe's inline valve and its valve card sit: each event maps the links it names,
+    ``Event.on_split``); a recorded pipe and a pipe's watched limits cover every
+    sub-pipe. (The NODE_FIELDS need no change: the split network has
     the points they name as nodes.)"""
     last = split.last
 
@@ -88,9 +88,8 @@ def on_split(sim, split: pipe_points.Split) -> dict:
             dataclasses.replace(a, target=last.get(a.target, a.target))
             for a in c.actions)) for c in cs]
 
-    out = dict(_valve_moves=[dataclasses.replace(m, link=last.get(m.link, m.link))
-                             for m in sim._valve_moves],
-               _when=controls(sim._when), _inp_controls=controls(sim._inp_controls),
+    out = dict(_events=[e.on_split(last) for e in sim._events],
+               _inp_controls=controls(sim._inp_controls),
                _record_links=None if sim._record_links is None
                else _sub_ids(sim._record_links, split),
                _watched=sim._watched)

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 import os
 import time
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -14,7 +15,6 @@ from hydronet.elements import pipe as pipe_law
 from hydronet.elements import pump as pump_law
 from hydronet.elements import registry, valve_family
 from hydronet.elements import surge_devices as surge_law
-from hydronet.elements import valve as valve_law
 from hydronet.elements.dispatch import surge_record
 from hydronet.errors import (
     AssumptionWarning,
@@ -45,10 +45,27 @@ from hydronet.transient.assemble import (
     check_models,
     surge_devices,
 )
-from hydronet.transient.events import Schedules, check_series, check_time, ramp, with_initial
+from hydronet.transient.event_base import CLASSES, Event, ScheduleWriter
+from hydronet.transient.event_kinds import (
+    Burst,
+    CloseValve,
+    DemandSchedule,
+    DemandStep,
+    HeadSchedule,
+    Leak,
+    OpenValve,
+    PumpSpeed,
+    RejectLoad,
+    ReservoirStep,
+    StartPump,
+    TripPump,
+    ValveOpening,
+    When,
+)
+from hydronet.transient.events import Schedules
 from hydronet.transient.grid import DEFAULT_TOLERANCE, DtChoice, Grid, TimeScale, make_grid
 from hydronet.transient.results import Recording, Results, point_geometry, tank_limits_note
-from hydronet.units import RHO_WATER, G, mpa_to_head
+from hydronet.units import RHO_WATER, G
 
 PROGRESS_BLOCKS = 100  # the compiled loop returns to Python this often in a run (for the
 #                        progress bar, and so that Ctrl-C and SIGTERM act within the run)
@@ -58,18 +75,6 @@ MEMORY_SHARE = 0.5  # refuse a run whose recording needs more of the available m
 WATCH_STEPS = 20  # the points' tally against the limits samples at least every this many
 #                  steps: about 1.4 ns a point a sample, so 3-4 % of Net3's run phase
 WATCH_PER_POINT = 13  # 8-byte values per point of the tally (state.Watch)
-PUMP_HEAD_SHARE = 0.5  # a trip's time scale: its head falls by this share of H_R
-
-
-@dataclass
-class _ValveMove:
-    link: str
-    start: float
-    duration: float
-    final: float
-    law: str
-    exponent: float
-    table: tuple | None = None  # law 'table': (times [s], openings τ [-])
 
 
 class Transient:
@@ -187,14 +192,7 @@ class Transient:
         self.record_every = int(record_every)
         self._steady = steady_state
         self._steady_given = steady_state is not None and not start_at
-        self._valve_moves: list[_ValveMove] = []
-        self._trips: dict[str, float] = {}
-        self._rejections: dict[str, tuple] = {}  # turbine -> (at, gate closure, law, exp.)
-        self._speeds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self._heads: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self._demands: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self._bursts: dict[str, tuple[float, float, float]] = {}
-        self._leaks: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._events: list[Event] = []  # the event objects, in the order added
         self._record_nodes: list[str] | None = None
         self._watched: tuple[dict, dict] | None = None  # watch_limits: (overall, per pipe)
         self._watch_every: int | None = None  # watch_limits: steps between samples
@@ -202,7 +200,6 @@ class Transient:
         self._record_links: list[str] | None = None
         self.events: list[dict] = []
         self.use_controls = bool(controls)
-        self._when: list[control_law.Control] = []
         self._inp_controls, self._inp_unsupported, self._inp_notes = \
             control_law.from_network(with_controls, duration, self.start_at) \
             if self.use_controls else ([], [], [])
@@ -210,6 +207,22 @@ class Transient:
             self.add_device(node, card, **overrides)
 
     # ---------------------------------------------------------------- events
+    def add_event(self, event: Event) -> Transient:
+        """Add an event object (a registered class of
+        :mod:`hydronet.transient.event_kinds`), checked against this network and run: the
+        methods below, the CLI's ``--event`` and study files all come here. A step of
+        several elements is added as one table each; it records in :attr:`events`."""
+        for part in event.parts(self):
+            part.check(self)
+            self._events.append(part)
+            self.events.append(part.record())
+        return self
+
+    @property
+    def _when(self) -> list[control_law.Control]:
+        """The triggers the events arm (:meth:`when`)."""
+        return [c for e in self._events for c in e.controls()]
+
     def close_valve(self, link: str, start: float, duration: float | None = None,
                     final: float = 0.0, law: str = "linear", exponent: float = 2.0
                     ) -> Transient:
@@ -220,13 +233,13 @@ class Transient:
         (τ = 1 - (t/T)^exponent for a full closure) and 'card' (the link's catalogue card:
         the stem moves at constant speed to position ``final`` and τ follows the valve's
         own curve; ``duration`` defaults to the card's stroke time for that travel)."""
-        return self._move_valve("close_valve", link, start, duration, final, law, exponent)
+        return self.add_event(CloseValve(link, start, duration, final, law, exponent))
 
     def open_valve(self, link: str, start: float, duration: float | None = None,
                    final: float = 1.0, law: str = "linear", exponent: float = 2.0
                    ) -> Transient:
         """Open valve ``link`` to ``final``; see :meth:`close_valve`."""
-        return self._move_valve("open_valve", link, start, duration, final, law, exponent)
+        return self.add_event(OpenValve(link, start, duration, final, law, exponent))
 
     def valve_opening(self, link: str, times, openings) -> Transient:
         """Drive valve ``link``'s relative opening τ [-] (the effective flow area, 1 fully
@@ -235,23 +248,12 @@ class Transient:
         until the first time (a jump there if the first opening differs; two equal times
         make a step). ``link`` may be an EPANET valve or a pipe (a gate valve at its end);
         the table must not overlap another movement of the same valve."""
-        label = f"valve_opening({link!r})"
-        t, v = check_series(label, times, openings, self.duration, lower=0.0)
-        if np.any(v > 1.0):
-            raise InputError(f"{label}: openings must lie within [0, 1], got {v.max():g}")
-        return self._move_valve("valve_opening", link, float(t[0]), float(t[-1] - t[0]),
-                                float(v[-1]), "table", 1.0, table=(t, v))
+        return self.add_event(ValveOpening(link, times, openings))
 
     def trip_pump(self, pump: str, at: float) -> Transient:
         """Cut pump ``pump``'s power at time ``at`` [s]: it runs down on its inertia.
         The pump must run in the steady state; one trip per pump."""
-        pump = self._require_link(pump, "pump", "trip_pump")
-        at = check_time(f"trip_pump({pump!r})", at, self.duration)
-        self._require_new(self._trips, pump, "trip_pump", f"at {self._trips.get(pump)} s")
-        self._require_running(pump, "trip_pump", "there is nothing to trip")
-        self._trips[pump] = at
-        self.events.append(dict(event="trip_pump", pump=pump, at=at))
-        return self
+        return self.add_event(TripPump(pump, at))
 
     def reject_load(self, turbine: str, at: float, gate_closure: float | None = None,
                     law: str = "linear", exponent: float = 2.0) -> Transient:
@@ -263,39 +265,7 @@ class Transient:
         ``gate_closure=None`` holds the gate (the speed rises towards runaway). The
         turbine is an EPANET valve carrying a ``francis_turbine`` card
         (``hydronet.elements.turbine``); one rejection per turbine."""
-        label = f"reject_load({turbine!r})"
-        turbine = self.net.link_id(turbine)
-        card = self.net.cards.get(turbine)
-        if card is None or card.model not in valve_family.TURBINE_MODELS:
-            raise InputError(f"{label}: {self.net.link_kind(turbine)} {turbine!r} of "
-                             f"{self.net.name} is not a turbine (an EPANET valve with a "
-                             f"francis_turbine card in [TAGS] or the sidecar)")
-        state = self._state()
-        if state.status[turbine] == 0 or self.net.valves.at[turbine, "status"] == "closed" \
-                or not float(state.flow[turbine]) > 0.0:
-            raise InputError(f"{label}: turbine {turbine!r} is shut in the steady state "
-                             f"(flow {float(state.flow[turbine]):.3g} m³/s): there is no "
-                             f"load to reject")
-        at = check_time(label, at, self.duration)
-        self._require_new(self._rejections, turbine, "reject_load",
-                          f"at {self._rejections.get(turbine, (None,))[0]} s")
-        if gate_closure is not None:
-            try:
-                gate_closure = float(gate_closure)
-            except (TypeError, ValueError):
-                raise InputError(f"{label}: gate_closure must be a number of seconds, got "
-                                 f"{gate_closure!r}") from None
-            if not (math.isfinite(gate_closure) and gate_closure > 0.0):
-                raise InputError(f"{label}: gate_closure must be a positive number of "
-                                 f"seconds (the time to shut the gate), got {gate_closure!r};"
-                                 f" leave it out to hold the gate")
-        if law not in valve_law.LAWS:
-            raise InputError(f"{label}: unknown gate law {law!r}; expected one of "
-                             f"{', '.join(valve_law.LAWS)}")
-        self._rejections[turbine] = (at, gate_closure, law, float(exponent))
-        self.events.append(dict(event="reject_load", turbine=turbine, at=at,
-                                gate_closure=gate_closure, law=law, exponent=float(exponent)))
-        return self
+        return self.add_event(RejectLoad(turbine, at, gate_closure, law, exponent))
 
     def pump_speed(self, pump: str, times, speeds) -> Transient:
         """Drive pump ``pump``'s speed through ``speeds`` at ``times`` [s], relative to its
@@ -305,15 +275,7 @@ class Transient:
         until the first time, then follows the table linearly (a jump there if the first
         speed is not 1.0; two equal times make a step). The pump must run in the steady
         state; one schedule per pump."""
-        pump = self._require_link(pump, "pump", "pump_speed")
-        series = check_series(f"pump_speed({pump!r})", times, speeds, self.duration,
-                              lower=0.0)
-        self._require_new(self._speeds, pump, "pump_speed", "a schedule")
-        self._require_running(pump, "pump_speed", "hydronet re-speeds running pumps only")
-        self._speeds[pump] = series
-        self.events.append(dict(event="pump_speed", pump=pump, times=list(map(float, times)),
-                                speeds=list(map(float, speeds))))
-        return self
+        return self.add_event(PumpSpeed(pump, times, speeds))
 
     def start_pump(self, pump: str, at: float, duration: float | None = None,
                    final: float = 1.0) -> Transient:
@@ -325,40 +287,11 @@ class Transient:
         the head across it; against a shut discharge valve it builds up its shut-off head
         (open the valve with :meth:`valve_opening` or :meth:`open_valve`). A pump running
         in the steady state is re-speeded with :meth:`pump_speed` instead."""
-        what = f"start_pump({pump!r})"
-        pump = self._require_link(pump, "pump", "start_pump")
-        at = check_time(what, at, self.duration)
-        if self._is_running(pump):
-            raise InputError(f"{what}: pump {pump!r} runs in the steady state (flow "
-                             f"{float(self._state().flow[pump]):.3g} m³/s); use pump_speed "
-                             f"to change its speed")
-        if not len(self.net.pumps.at[pump, "curve"]):
-            raise InputError(f"{what}: pump {pump!r} has no head curve (a POWER pump); "
-                             f"hydronet starts pumps with a head curve only")
-        try:
-            final = float(final)
-            run_up = self._start_time(pump) if duration is None else float(duration)
-        except (TypeError, ValueError):
-            raise InputError(f"{what}: duration and final must be numbers") from None
-        if not (math.isfinite(final) and final > 0.0):
-            raise InputError(f"{what}: final must be a positive speed ratio, got {final!r}")
-        if not (math.isfinite(run_up) and run_up >= 0.0) or at + run_up > self.duration:
-            raise InputError(f"{what}: duration {run_up!r} s must be ≥ 0 and end in the run")
-        self._require_new(self._speeds, pump, "start_pump", "a schedule")
-        self._speeds[pump] = (np.array([at, at + run_up]), np.array([0.0, final]))
-        self.events.append(dict(event="start_pump", pump=pump, at=at, duration=run_up,
-                                final=final))
-        return self
+        return self.add_event(StartPump(pump, at, duration, final))
 
     def head_schedule(self, node: str, times, heads) -> Transient:
         """Drive reservoir ``node``'s head [m] through ``heads`` at ``times`` [s]."""
-        node = self._require_node(node, "head_schedule", ("reservoir",))
-        series = check_series(f"head_schedule({node!r})", times, heads, self.duration)
-        self._require_new(self._heads, node, "head_schedule", "a schedule")
-        self._heads[node] = series
-        self.events.append(dict(event="head_schedule", node=node,
-                                times=list(map(float, times)), heads=list(map(float, heads))))
-        return self
+        return self.add_event(HeadSchedule(node, times, heads))
 
     def demand_schedule(self, node: str, times, demands) -> Transient:
         """Drive junction ``node``'s demand [m³/s] through ``demands`` at ``times`` [s].
@@ -370,45 +303,19 @@ class Transient:
         draws q(t) = demand(t)·sqrt(p/p0), still following pressure (an EPANET emitter at
         the node is kept beside it); a junction whose demand stays fixed under 'orifice'
         (an inflow, or no steady pressure) is driven as under 'fixed'."""
-        node = self._require_node(node, "demand_schedule", ("junction",))
-        series = check_series(f"demand_schedule({node!r})", times, demands, self.duration)
-        self._require_new(self._demands, node, "demand_schedule", "a schedule")
-        self._demands[node] = series
-        self.events.append(dict(event="demand_schedule", node=node,
-                                times=list(map(float, times)),
-                                demands=list(map(float, demands))))
-        return self
+        return self.add_event(DemandSchedule(node, times, demands))
 
     def burst(self, node: str, start: float, duration: float, coeff: float) -> Transient:
         """Open a burst (an orifice to atmosphere, q = coeff·sqrt(p)) at junction ``node``,
         its coefficient [m³/s per √m] growing linearly from 0 over ``duration`` [s]."""
-        what = f"burst({node!r})"
-        node = self._require_node(node, "burst", ("junction",))
-        start = check_time(what, start, self.duration)
-        if not (float(duration) >= 0.0) or start + float(duration) > self.duration:
-            raise InputError(f"{what}: duration {duration!r} s must be ≥ 0 and end in the run")
-        if not (float(coeff) > 0.0 and math.isfinite(float(coeff))):
-            raise InputError(f"{what}: coeff must be a positive m³/s per √m, got {coeff!r}")
-        self._require_new(self._bursts, node, "burst",
-                          f"from {self._bursts.get(node, (0.0,))[0]} s")
-        self._bursts[node] = (start, float(duration), float(coeff))
-        self.events.append(dict(event="burst", node=node, start=start,
-                                duration=float(duration), coeff=float(coeff)))
-        return self
+        return self.add_event(Burst(node, start, duration, coeff))
 
     def leak(self, node: str, times, coeffs) -> Transient:
         """A leak at junction ``node`` whose orifice coefficient [m³/s per √m] follows
         ``coeffs`` at ``times`` [s], linearly between them (q = coeff·sqrt(p), none below
         atmospheric pressure): it may rise and fall back, unlike :meth:`burst`. No leak
         until the first time; at a node with a burst the two add up."""
-        what = f"leak({node!r})"
-        node = self._require_node(node, "leak", ("junction",))
-        series = check_series(what, times, coeffs, self.duration, lower=0.0)
-        self._require_new(self._leaks, node, "leak", "a table")
-        self._leaks[node] = series
-        self.events.append(dict(event="leak", node=node, times=list(map(float, times)),
-                                coeffs=list(map(float, coeffs))))
-        return self
+        return self.add_event(Leak(node, times, coeffs))
 
     def reservoir_step(self, node: str, at: float, to_head: float | None = None,
                        to_pressure_mpa: float | None = None, delta: float | None = None
@@ -416,36 +323,13 @@ class Transient:
         """Step reservoir ``node``'s head at time ``at`` [s] (an inlet-pressure step) to
         ``to_head`` [m], to the head of ``to_pressure_mpa`` [MPa] (p/(ρg) above the datum),
         or by ``delta`` [m]: give exactly one. A :meth:`head_schedule` with one jump."""
-        targets = [v for v in (to_head, to_pressure_mpa, delta) if v is not None]
-        if len(targets) != 1:
-            raise InputError(f"reservoir_step({node!r}): give exactly one of to_head, "
-                             f"to_pressure_mpa, delta")
-        node = self._require_node(node, "reservoir_step", ("reservoir",))
-        h0 = float(self._state().head[node])
-        if to_head is not None:
-            h1 = float(to_head)
-        elif to_pressure_mpa is not None:
-            h1 = mpa_to_head(float(to_pressure_mpa))
-        else:
-            h1 = h0 + float(delta)
-        return self.head_schedule(node, [at, at], [h0, h1])
+        return self.add_event(ReservoirStep(node, at, to_head, to_pressure_mpa, delta))
 
     def demand_step(self, nodes="all", at: float = 0.0, factor: float = 1.0) -> Transient:
         """Multiply the demand of junctions ``nodes`` ('all': every junction with a base
         demand) by ``factor`` at time ``at`` [s]. A :meth:`demand_schedule` with one jump
         per junction."""
-        if isinstance(nodes, str) and nodes == "all":
-            table = self.net.nodes
-            nodes = list(table.index[(table["type"] == "junction") &
-                                     (table["base_demand"] > 0)])
-        elif isinstance(nodes, str):
-            nodes = [nodes]
-        demand = self._state().demand
-        for node in nodes:
-            node = self._require_node(node, "demand_step", ("junction",))
-            q0 = float(demand[node])
-            self.demand_schedule(node, [at, at], [q0, q0 * float(factor)])
-        return self
+        return self.add_event(DemandStep(nodes, at, factor))
 
     def when(self, node: str, below: float | None = None, above: float | None = None,
              then: str = "start_pump", target: str | None = None,
@@ -465,39 +349,7 @@ class Transient:
         condition that
         already holds at t = 0, or a ``below`` at or beneath the vapour pressure (never
         reached), is an InputError."""
-        what = f"when({node!r})"
-        node = self._require_node(node, "when", ("junction", "reservoir", "tank"))
-        if (below is None) == (above is None):
-            raise InputError(f"{what}: give exactly one of below, above")
-        sense, value = ("below", below) if below is not None else ("above", above)
-        try:
-            value, delay = float(value), float(delay)
-        except (TypeError, ValueError):
-            raise InputError(f"{what}: {sense} and delay must be numbers") from None
-        if not math.isfinite(value):
-            raise InputError(f"{what}: {sense} must be a finite pressure [m], got {value!r}")
-        if not (math.isfinite(delay) and 0.0 <= delay <= self.duration):
-            raise InputError(f"{what}: delay must be within [0, {self.duration}] s, got "
-                             f"{delay!r}")
-        if target is None:
-            raise InputError(f"{what}: give the target link of the action {then!r}")
-        action = control_law.check_action(
-            self.net, control_law.Action(str(then), str(target),
-                                         None if final is None else float(final),
-                                         None if duration is None else float(duration)),
-            what)
-        control = control_law.Control(name or f"when {node} {sense} {value:g} m", sense,
-                                      value, (action,), node=node, delay=delay,
-                                      source="Transient.when")
-        problem, _ = self._threshold_problem(control)
-        if problem:
-            raise InputError(f"{what}: {problem}")
-        self._check_target(action, what)
-        self._when.append(control)
-        self.events.append(dict(event="when", node=node, sense=sense, value=value,
-                                then=action.kind, target=action.target, final=action.final,
-                                duration=action.duration, delay=delay))
-        return self
+        return self.add_event(When(node, below, above, then, target, final, duration, delay, name))
 
     def _threshold_problem(self, control: control_law.Control) -> tuple[str | None, bool]:
         """(why a pressure or level condition can never fire as a transient trigger,
@@ -837,10 +689,11 @@ class Transient:
         self._check_memory()
         controls, left_out = self._run_controls(notes)
         actions = [a for c in controls for a in c.actions]
-        inline = frozenset(m.link for m in self._valve_moves
-                           if self.net.link_kind(m.link) == "pipe") | frozenset(
+        inline = frozenset(link for e in self._events for link in e.valves()
+                           if self.net.link_kind(link) == "pipe") | frozenset(
             a.target for a in actions if self.net.link_kind(a.target) == "pipe")
-        started = frozenset(self._speeds) | frozenset(
+        started = frozenset(p for e in self._events for p, role in e.pumps().items()
+                            if role == "speed") | frozenset(
             a.target for c in self._sure_controls() for a in c.actions
             if a.kind in ("start_pump", "pump_speed"))
         try:
@@ -922,59 +775,6 @@ class Transient:
         return res
 
     # ---------------------------------------------------------------- helpers
-    def _move_valve(self, what, link, start, duration, final, law, exponent, table=None
-                    ) -> Transient:
-        label = f"{what}({link!r})"
-        link = self.net.link_id(link)
-        kind = self.net.link_kind(link)
-        if kind == "pump":
-            raise InputError(f"{label}: {link!r} is a pump; use trip_pump or pump_speed")
-        card = self.net.cards.get(link)
-        if card is not None and card.model in valve_family.TURBINE_MODELS:
-            raise InputError(f"{label}: {link!r} is a turbine; move its gate with "
-                             f"reject_load(..., gate_closure=...)")
-        if kind == "pipe" and self._pipe_is_closed(link):
-            raise InputError(f"{label}: pipe {link!r} is closed at t = 0 (status "
-                             f"{self.net.pipes.at[link, 'status']!r}, no steady flow); "
-                             f"hydronet holds closed pipes shut, so there is no valve to "
-                             f"move: open the pipe in the network and close a valve on it "
-                             f"instead")
-        start = check_time(label, start, self.duration)
-        card = self.net.cards.get(link)
-        if law == "card":
-            if card is None or card.model == "check":
-                raise InputError(f"{label}: law 'card' needs a valve card on {link!r} "
-                                 f"(assign one in [TAGS] or the sidecar)")
-            if duration is None:
-                duration = -1.0  # resolved from the stroke time once the opening is known
-        elif duration is None:
-            raise InputError(f"{label}: give a duration (only law='card' has a default)")
-        try:
-            duration, final, exponent = float(duration), float(final), float(exponent)
-        except (TypeError, ValueError):
-            raise InputError(f"{label}: duration, final and exponent must be numbers") from None
-        from_stroke = law == "card" and duration < 0.0
-        if not from_stroke and (not duration >= 0.0 or start + duration > self.duration):
-            raise InputError(f"{label}: duration {duration} s must be ≥ 0 and end within the "
-                             f"run ({self.duration} s)")
-        if not 0.0 <= final <= 1.0:
-            raise InputError(f"{label}: final opening must be within [0, 1], got {final}")
-        if law not in (*valve_law.LAWS, "card", "table"):
-            raise InputError(f"{label}: unknown law {law!r}; expected one of "
-                             f"{', '.join(valve_law.LAWS)}, card")
-        for m in self._valve_moves:
-            if m.link == link and start < m.start + m.duration and m.start < start + duration:
-                raise InputError(f"{label}: overlaps an earlier movement of the same valve "
-                                 f"({m.start}–{m.start + m.duration} s)")
-        self._valve_moves.append(_ValveMove(link, start, duration, final, law, exponent,
-                                            table))
-        if table is None:
-            self.events.append(dict(event=what, link=link, start=start, duration=duration,
-                                    final=final, law=law, exponent=exponent))
-        else:
-            self.events.append(dict(event=what, link=link, times=table[0].tolist(),
-                                    openings=table[1].tolist()))
-        return self
 
     @property
     def steady_state(self) -> SteadyState:
@@ -994,11 +794,6 @@ class Transient:
             return status == "closed"
         return _pipe_closed(self.net, self._state(), pid)
 
-    def _require_new(self, table: dict, element: str, what: str, first: str) -> None:
-        if element in table:
-            raise InputError(f"{what}({element!r}): a second {what} on {element!r} (the first "
-                             f"is {first}); give each element one {what}")
-
     def _is_running(self, pump: str) -> bool:
         """Whether ``pump`` runs in the steady state (open and passing flow)."""
         state = self._state()
@@ -1012,32 +807,10 @@ class Transient:
                              f"{flow:.3g} m³/s): {why}")
 
     def _time_scales(self) -> list[TimeScale]:
-        """The times [s] the events need resolved: valve movements, burst openings,
-        schedule intervals and the head drop of tripped pumps."""
-        scales = []
-        for m in self._valve_moves:
-            if m.table is not None:
-                steps = np.diff(m.table[0])
-                moving = (steps > 0.0) & (np.diff(m.table[1]) != 0.0)
-                if moving.any():
-                    scales.append(TimeScale(f"the shortest interval of the opening table "
-                                            f"of {m.link!r}", float(steps[moving].min())))
-                continue
-            duration = m.duration if m.duration >= 0.0 else self._card_duration(m)
-            if duration > 0.0:
-                scales.append(TimeScale(f"the movement of {self.net.link_kind(m.link)} "
-                                        f"{m.link!r} over {duration:.4g} s", duration))
-        for node, (_, duration, _) in self._bursts.items():
-            if duration > 0.0:
-                scales.append(TimeScale(f"the opening of the burst at {node!r}", duration))
-        for what, table in (("speed", self._speeds), ("head", self._heads),
-                            ("demand", self._demands), ("leak", self._leaks)):
-            for element, (t, v) in table.items():
-                steps = np.diff(t)
-                moving = (steps > 0.0) & (np.diff(v) != 0.0)
-                if moving.any():
-                    scales.append(TimeScale(f"the shortest interval of the {what} schedule "
-                                            f"of {element!r}", float(steps[moving].min())))
+        """The times [s] the events need resolved (each event's ``time_scales``: valve
+        movements, burst openings, schedule intervals, the head drop of tripped pumps,
+        gate closures) and the actions of the controls sure to act."""
+        scales = [ts for e in self._events for ts in e.time_scales(self)]
         for c in self._sure_controls():
             for a in c.actions:
                 duration = a.duration
@@ -1046,38 +819,7 @@ class Transient:
                 if duration:
                     scales.append(TimeScale(f"{a.text()} ({c.name}) over {duration:.4g} s",
                                             duration))
-        for turbine, (_, closure, _, _) in self._rejections.items():
-            if closure is not None:
-                scales.append(TimeScale(f"the gate closure of turbine {turbine!r} over "
-                                        f"{closure:.4g} s", closure))
-        for pump in self._trips:
-            k = self._pump_data(pump)["k"]
-            scales.append(TimeScale(
-                f"the head drop of tripped pump {pump!r} (by {PUMP_HEAD_SHARE:.0%} of its rated "
-                f"head at the initial rate 2k·H_R, run-down rate k = {k:.3g} 1/s)",
-                PUMP_HEAD_SHARE / (2.0 * k)))
         return scales
-
-    def _card_duration(self, move: _ValveMove) -> float:
-        """Duration [s] of a card movement at the card's stroke speed (``duration`` not
-        given), from the opening the valve has when it starts."""
-        card = self.net.cards[move.link]
-        curve = card.curve()
-        if self.net.link_kind(move.link) == "pipe":
-            tau = 1.0
-        else:
-            row = self.net.valves.loc[move.link]
-            state = self._state()
-            k_full = valve_family.full_open_resistance(
-                curve, card.params.get("diameter_m", row["diameter"]))
-            closed = state.status[move.link] == 0 or row["status"] == "closed"
-            tau = valve_law.initial_opening(
-                k_full, float(state.head[row["start"]] - state.head[row["end"]]),
-                float(state.flow[move.link]), closed)[0]
-        for m in sorted(self._valve_moves, key=lambda m: m.start):
-            if m.link == move.link and m.start < move.start:
-                tau = float(curve.tau_at(m.final)) if m.law == "card" else m.final
-        return card.params["stroke_time_s"] * abs(move.final - curve.position_at(tau))
 
     def _pump_data(self, pump: str) -> dict:
         """The rated point, efficiency, speed, inertia and run-down rate k [1/s] of pump
@@ -1140,9 +882,13 @@ class Transient:
         assumed = []
         acting = {a.target: a for c in self._sure_controls() for a in c.actions
                   if a.kind in control_law.PUMP_ACTIONS}
-        for pump in sorted(set(self._trips) | set(self._speeds) | set(acting)):
+        roles: dict[str, set[str]] = {}
+        for e in self._events:
+            for pump, role in e.pumps().items():
+                roles.setdefault(pump, set()).add(role)
+        for pump in sorted(set(roles) | set(acting)):
             data = self._pump_data(pump)
-            if pump in self._trips or pump in acting:
+            if "trip" in roles.get(pump, ()) or pump in acting:
                 assumed += data["assumed"]
             assumed += data["assumed_curve"]
         if self.friction != "none":
@@ -1201,99 +947,22 @@ class Transient:
         return node
 
     def _schedules(self, model: Model) -> Schedules:
-        """The schedule tables of the run's events, their indices set in the model's tables.
+        """The schedule tables of the run's events, their indices set in the model's tables
+        (each event's ``apply`` through one :class:`ScheduleWriter`).
 
-        Every table holds the input's steady value until its first time. Pump speeds are
-        relative to the running speed (``pump_speed``); under orifice demands a demand
-        schedule moves the consumer's orifice (``demand_schedule``), added to a burst's
-        coefficient at the same node. Raises InputError if the valve movements cut a fixed
-        demand off from every supply (``assemble.check_supply``)."""
+        Every table holds the input's steady value until its first time. Raises
+        InputError if the valve movements cut a fixed demand off from every supply
+        (``assemble.check_supply``)."""
         from hydronet.transient.assemble import check_supply
-        from hydronet.transient.events import sum_tables
 
-        sched = Schedules()
-        moves: dict[str, list[_ValveMove]] = {}
-        for m in self._valve_moves:
-            moves.setdefault(m.link, []).append(m)
-        openings: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        for link, ms in moves.items():
-            did = link if self.net.link_kind(link) == "valve" else f"{link}#valve"
-            d = model.device_index[did]
-            tau = float(model.devices.tau0[d])
-            times, values = [np.array([0.0])], [np.array([tau])]
-            for m in sorted(ms, key=lambda m: m.start):
-                if m.law == "card":
-                    t, v, tau = self._card_move(model.curves[did], link, m, tau)
-                elif m.law == "table":
-                    t, v = m.table
-                    tau = m.final
-                else:
-                    t, v = valve_law.opening_table(m.law, m.start, m.duration, tau, m.final,
-                                                   m.exponent)
-                    tau = m.final
-                times.append(t)
-                values.append(v)
-            openings[d] = (np.concatenate(times), np.concatenate(values))
-            model.devices.tau_sched[d] = sched.add(*openings[d])
-        for pump, at in self._trips.items():
-            model.devices.trip_t[model.device_index[pump]] = at
-        for turbine, (at, closure, law, exponent) in self._rejections.items():
-            d = model.device_index[turbine]
-            model.devices.trip_t[d] = at
-            if closure is not None:  # the governor shuts the gate from its steady opening
-                y0 = float(model.devices.tau0[d])
-                model.devices.tau_sched[d] = sched.add(*with_initial(
-                    *valve_law.opening_table(law, at, closure, y0, 0.0, exponent), y0))
-        for pump, (t, v) in self._speeds.items():
-            d = model.device_index[pump]
-            epanet_speed, running = model.pump_speed[pump]
-            reference = running if running > 0.0 else epanet_speed  # speed 1.0 [N/N_R]
-            model.devices.speed_sched[d] = sched.add(*with_initial(t, v * reference,
-                                                        float(model.devices.alpha[d])))
-        for node, (t, v) in self._heads.items():
-            i = model.node_index[node]
-            model.nodes.Hres_sched[i] = sched.add(*with_initial(t, v, float(model.nodes.Hres[i])))
-        fixed_demands: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        orifice_shifts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        for node, (t, v) in self._demands.items():
-            i = model.node_index[node]
-            p0 = float(model.nodes.H[i] - model.nodes.z[i])
-            if self.demand_model == "orifice" and p0 > 0.0 and \
-                    float(self._steady.demand[node]) >= 0.0:  # a consumer following pressure
-                if np.any(v < 0.0):
-                    raise InputError(f"demand_schedule({node!r}): under demand_model="
-                                     f"'orifice' the demands of a consumer must be ≥ 0 m³/s")
-                consumer = float(model.nodes.ko0[i]) - float(self.net.nodes.at[node, "emitter"])
-                orifice_shifts[i] = with_initial(t, v / math.sqrt(p0) - consumer, 0.0)
-            else:
-                fixed_demands[i] = with_initial(t, v, float(model.nodes.qd[i]))
-                model.nodes.qd_sched[i] = sched.add(*fixed_demands[i])
-        leaks = [(node, with_initial(*ramp(start, duration, 0.0, coeff), 0.0))
-                 for node, (start, duration, coeff) in self._bursts.items()]
-        leaks += [(node, with_initial(t, v, 0.0)) for node, (t, v) in self._leaks.items()]
-        for node, table in leaks:
-            i = model.node_index[node]
-            orifice_shifts[i] = sum_tables(orifice_shifts[i], table) \
-                if i in orifice_shifts else table
-        for i, table in orifice_shifts.items():
-            model.nodes.ko_sched[i] = sched.add(*table)
+        writer = ScheduleWriter(self, model)
+        for event in self._events:
+            event.apply(writer)
+        tables = writer.finish()
         storing = np.isin(model.surge.kind, list(registry.STORING))
-        check_supply(model, openings, fixed_demands, model.surge.node[storing], self.net.name)
-        return sched
-
-    def _card_move(self, curve, link: str, move: _ValveMove, tau_from: float):
-        """(times, τ values, final τ) of a stem moving at constant speed along the card."""
-        s_from = curve.position_at(tau_from)
-        duration = move.duration
-        if duration < 0.0:
-            stroke = self.net.cards[link].params["stroke_time_s"]
-            duration = stroke * abs(move.final - s_from)
-            if move.start + duration > self.duration:
-                raise InputError(f"valve {link!r}: its stroke from {s_from:.3f} to "
-                                 f"{move.final} takes {duration:.3g} s and ends after the run")
-        s = np.linspace(0.0, 1.0, 2 if duration == 0.0 else 2001)
-        position = s_from + (move.final - s_from) * s
-        return move.start + s * duration, curve.tau_at(position), float(curve.tau_at(move.final))
+        check_supply(model, writer.openings, writer.fixed_demands,
+                     model.surge.node[storing], self.net.name)
+        return tables
 
     def watched_limits(self) -> tuple[dict, dict]:
         """The limits [SI] the run tallies its interior points against: (network-wide
@@ -1477,3 +1146,25 @@ def _progress_bar(total: int, enabled: bool, name: str):
 
     return tqdm(total=total, disable=not enabled, desc=f"{name}", unit="step",
                 leave=False, mininterval=0.5)
+
+
+
+def _event_method(cls: type[Event]):
+    """A Transient method for a registered event without a hand-written one: its
+    arguments are the event class's fields, its docstring the class's."""
+    def method(self, *args, **kwargs) -> Transient:
+        return self.add_event(cls(*args, **kwargs))
+
+    fields = [inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                default=f.default)
+              for f in dataclasses.fields(cls) if f.init]
+    method.__signature__ = inspect.Signature(
+        [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *fields])
+    method.__name__ = method.__qualname__ = cls.KIND.name
+    method.__doc__ = cls.__doc__
+    return method
+
+
+for _name, _cls in CLASSES.items():  # every registered event is a Transient method
+    if not hasattr(Transient, _name):
+        setattr(Transient, _name, _event_method(_cls))
