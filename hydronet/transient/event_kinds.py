@@ -586,17 +586,19 @@ class DemandSchedule(Event):
         write_demand(w, self.node, *self.series)
 
 
-def write_demand(w: ScheduleWriter, node: str, t: np.ndarray, v: np.ndarray) -> None:
+def write_demand(w: ScheduleWriter, node: str, t: np.ndarray, v: np.ndarray,
+                 what: str = "demand_schedule") -> None:
     """Junction ``node``'s demand [m³/s] follows the table (t, v) from its steady value:
     its fixed demand, or under ``demand_model='orifice'`` the orifice of a consumer that
-    draws v·sqrt(p/p0) (an inflow, or a node without steady pressure, stays fixed)."""
+    draws v·sqrt(p/p0) (an inflow, or a node without steady pressure, stays fixed).
+    ``what`` names the event in messages."""
     sim, model = w.sim, w.model
     i = model.node_index[node]
     p0 = float(model.nodes.H[i] - model.nodes.z[i])
     if sim.demand_model == "orifice" and p0 > 0.0 and \
             float(sim._state().demand[node]) >= 0.0:  # a consumer following pressure
         if np.any(v < 0.0):
-            raise InputError(f"demand_schedule({node!r}): under demand_model="
+            raise InputError(f"{what}({node!r}): under demand_model="
                              f"'orifice' the demands of a consumer must be ≥ 0 m³/s")
         consumer = float(model.nodes.ko0[i]) - float(sim.net.nodes.at[node, "emitter"])
         w.add_orifice(i, with_initial(t, v / math.sqrt(p0) - consumer, 0.0))
@@ -773,6 +775,86 @@ class DemandStep(Event):
             q0 = float(demand[node])
             out.append(DemandSchedule(node, [self.at, self.at], [q0, q0 * float(self.factor)]))
         return out
+
+
+@register
+@dataclass
+class PeriodicDemand(Event):
+    """A periodic (sinusoidal) demand at junction ``node``, HAMMER's periodic head-flow
+    element on flow: from ``start`` [s] the demand is q0 + ``amplitude`` sin(2π (t -
+    start)/``period``) [m³/s] about its steady demand q0, for ``cycles`` whole periods
+    (None: to the end of the run), then q0 again. It excites the network at one
+    frequency (a resonance check: the head answers most at the natural frequencies of
+    the pipes it feeds). The sine is tabulated with :data:`SAMPLES_PER_PERIOD` points a
+    period (linear between them: within 0.12 % of the amplitude). Under
+    ``demand_model='orifice'`` it is a consumer's demand at its steady pressure (it must
+    stay ≥ 0), as for :meth:`Transient.demand_schedule`; one demand table per junction."""
+
+    KIND = EventKind("periodic_demand", "a sinusoidal demand about a junction's steady "
+                     "demand (a periodic flow excitation)", (
+                         Key("node", "node", "id", "the junction", element="junction"),
+                         Key("start_s", "start", "number", "when the oscillation starts "
+                             "[s]", time=True),
+                         Key("amplitude_m3s", "amplitude", "number", "its amplitude "
+                             "[m³/s]", low=0.0),
+                         Key("period_s", "period", "number", "its period [s]", low=1e-6),
+                         Key("cycles", "cycles", "number", "how many periods (None: to "
+                             "the end of the run)", default=None, low=1e-9)))
+    SAMPLES_PER_PERIOD = 64  # points of the tabulated sine a period
+    node: str
+    start: float
+    amplitude: float
+    period: float
+    cycles: float | None = None
+
+    def check(self, sim) -> None:
+        what = f"periodic_demand({self.node!r})"
+        node = sim._require_node(self.node, "periodic_demand", ("junction",))
+        start = check_time(what, self.start, sim.duration)
+        try:
+            amplitude, period = float(self.amplitude), float(self.period)
+            cycles = None if self.cycles is None else float(self.cycles)
+        except (TypeError, ValueError):
+            raise InputError(f"{what}: amplitude, period and cycles must be numbers") from None
+        if not (math.isfinite(amplitude) and amplitude >= 0.0):
+            raise InputError(f"{what}: amplitude must be ≥ 0 m³/s, got {amplitude!r}")
+        if not (math.isfinite(period) and period > 0.0):
+            raise InputError(f"{what}: period must be a positive number of seconds, got "
+                             f"{period!r}")
+        if cycles is not None and not (cycles > 0.0 and start + cycles * period
+                                       <= sim.duration):
+            raise InputError(f"{what}: {cycles!r} cycles of {period:g} s from {start:g} s "
+                             f"must be > 0 and end within the run ({sim.duration} s)")
+        self.node, self.start, self.amplitude, self.period, self.cycles = \
+            node, start, amplitude, period, cycles
+        self.require_new(sim, node)
+        q0 = float(sim._state().demand[node])
+        end = sim.duration if cycles is None else start + cycles * period
+        n = max(2, math.ceil((end - start) / period * self.SAMPLES_PER_PERIOD) + 1)
+        t = start + np.arange(n) * period / self.SAMPLES_PER_PERIOD
+        if cycles is not None:
+            t[-1] = end
+        v = q0 + amplitude * np.sin(2.0 * math.pi * (t - start) / period)
+        if cycles is not None:
+            v[-1] = q0
+        self.series = (t, v)
+
+    def record(self) -> dict:
+        return dict(event="periodic_demand", node=self.node, start=self.start,
+                    amplitude=self.amplitude, period=self.period, cycles=self.cycles)
+
+    def claim(self):
+        return ("demand", self.node)
+
+    def nodes(self) -> list[str]:
+        return [self.node]
+
+    def time_scales(self, sim) -> list[TimeScale]:
+        return [TimeScale(f"the period of the periodic demand at {self.node!r}",
+                          self.period)]
+
+    def apply(self, w: ScheduleWriter) -> None:
+        write_demand(w, self.node, *self.series, what="periodic_demand")
 
 
 # ---------------------------------------------------------------- triggers

@@ -1156,7 +1156,8 @@ def _event_method(cls: type[Event]):
         return self.add_event(cls(*args, **kwargs))
 
     fields = [inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
-                                default=f.default)
+                                default=inspect.Parameter.empty
+                                if f.default is dataclasses.MISSING else f.default)
               for f in dataclasses.fields(cls) if f.init]
     method.__signature__ = inspect.Signature(
         [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *fields])
