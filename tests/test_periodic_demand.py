@@ -86,10 +86,25 @@ def test_api_cli_and_study_tables_give_one_run(line):
     sim = hydronet.Transient(line, dt=DT, duration=3.0).periodic_demand("J", 0.5, 0.01, 0.8,
                                                                         cycles=2)
     (event,) = sim._events
-    t, v = event.series
+    t, v = event.table(sim)
     assert t[-1] == pytest.approx(0.5 + 2 * 0.8) and v[-1] == v[0] == pytest.approx(0.02)
     assert sim.events[-1] == dict(event="periodic_demand", node="J", start=0.5,
                                   amplitude=0.01, period=0.8, cycles=2.0)
+
+
+def test_at_a_point_inside_the_pipe_the_wave_goes_both_ways(line):
+    """At the pipe's mid-point ("P@500", a junction of the split network) the demand
+    sends a wave into each half: h = -(B/2)·q' until the first reflections return
+    (from both ends after 2·(L/2)/a = 1 s), so the peak is B·amplitude/2 (2 %)."""
+    sim = hydronet.Transient(line, dt=DT, duration=1.5, friction="none")
+    sim.periodic_demand("P@500", start=0.2, amplitude=AMPLITUDE, period=0.4)
+    h = sim.run().head["P@500"]
+    t = h.index.to_numpy()
+    rise = h.to_numpy() - h.iloc[0]
+    half = 0.5 * A_WAVE / (G * math.pi * D ** 2 / 4.0) * AMPLITUDE
+    first = (t >= 0.2) & (t < 1.2)
+    assert rise[first].max() == pytest.approx(half, rel=0.02)
+    assert rise[first].min() == pytest.approx(-half, rel=0.02)
 
 
 def test_the_automatic_dt_resolves_the_period(line):

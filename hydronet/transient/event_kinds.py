@@ -828,16 +828,20 @@ class PeriodicDemand(Event):
         self.node, self.start, self.amplitude, self.period, self.cycles = \
             node, start, amplitude, period, cycles
         self.require_new(sim, node)
-        q0 = float(sim._state().demand[node])
+
+    def table(self, sim) -> tuple[np.ndarray, np.ndarray]:
+        """(times [s], demands [m³/s]) of the tabulated sine about ``sim``'s steady
+        demand (on the run's own network: a point inside a pipe is a junction of the split
+        one)."""
+        q0 = float(sim._state().demand[self.node])
+        start, period, cycles = self.start, self.period, self.cycles
         end = sim.duration if cycles is None else start + cycles * period
         n = max(2, math.ceil((end - start) / period * self.SAMPLES_PER_PERIOD) + 1)
         t = start + np.arange(n) * period / self.SAMPLES_PER_PERIOD
+        v = q0 + self.amplitude * np.sin(2.0 * math.pi * (t - start) / period)
         if cycles is not None:
-            t[-1] = end
-        v = q0 + amplitude * np.sin(2.0 * math.pi * (t - start) / period)
-        if cycles is not None:
-            v[-1] = q0
-        self.series = (t, v)
+            t[-1], v[-1] = end, q0
+        return t, v
 
     def record(self) -> dict:
         return dict(event="periodic_demand", node=self.node, start=self.start,
@@ -854,7 +858,7 @@ class PeriodicDemand(Event):
                           self.period)]
 
     def apply(self, w: ScheduleWriter) -> None:
-        write_demand(w, self.node, *self.series, what="periodic_demand")
+        write_demand(w, self.node, *self.table(w.sim), what="periodic_demand")
 
 
 # ---------------------------------------------------------------- triggers
