@@ -29,6 +29,7 @@ import math
 
 from numba import njit
 
+from hydronet.elements.unsteady_friction import brunone_loss
 from hydronet.errors import InputError
 from hydronet.units import P_ATM, RHO_WATER, G
 
@@ -89,33 +90,39 @@ def dvcm_section(cp, cm, b, hv, vol, rate, psi, dt):
     volume and growth rate of the last step. A liquid section whose head would fall below
     ``hv``, or one that holds a cavity, is held at ``hv``; the cavity collapses (∀ = 0, the
     section liquid again) when its volume would become negative."""
+    ib = 1.0 / b  # (a multiplication by 1/B, as the kernels' liquid pass takes it)
     h = 0.5 * (cp + cm)
     if vol > 0.0 or h < hv:
-        qu = (cp - hv) / b
-        qd = (hv - cm) / b
+        qu = (cp - hv) * ib
+        qd = (hv - cm) * ib
         new = vol + dt * (psi * (qd - qu) + (1.0 - psi) * rate)
         if new > 0.0:
             return hv, qu, qd, new, qd - qu
-    q = 0.5 * (cp - cm) / b
+    q = 0.5 * (cp - cm) * ib
     return max(h, hv), q, q, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dgcm_section(cp, cm, b, hv, c3, vol, rate, psi, dt):
     """One DGCM step of an interior section: (H, Q_u, Q_d, ∀_g, rate).
 
     Solves ∀_g = C3/y = ∀_old + dt(1-ψ)·rate + ψ·dt·(2H - CP - CM)/B with y = H - H_v > 0,
-    a quadratic F y² + (E + G') y - C3 = 0 whose positive root is taken in its stable form."""
+    a quadratic F y² + (E + G') y - C3 = 0 whose positive root is taken in its stable form
+    (selected, not branched, and with one division for the root: a loop of these
+    vectorises; numpy's division semantics, so a zero divisor gives inf or NaN)."""
+    ib = 1.0 / b
     e = vol + dt * (1.0 - psi) * rate
-    f = 2.0 * psi * dt / b
-    g = psi * dt * (2.0 * hv - cp - cm) / b
+    f = 2.0 * psi * dt * ib
+    g = psi * dt * (2.0 * hv - cp - cm) * ib
     s = e + g
     disc = math.sqrt(s * s + 4.0 * f * c3)
-    y = 2.0 * c3 / (s + disc) if s > 0.0 else (disc - s) / (2.0 * f)
+    positive = s > 0.0
+    y = (2.0 * c3 if positive else disc - s) / (s + disc if positive else 2.0 * f)
     h = hv + y
-    qu = (cp - h) / b
-    qd = (h - cm) / b
+    qu = (cp - h) * ib
+    qd = (h - cm) * ib
     return h, qu, qd, c3 / y, qd - qu
+
 
 
 @njit(cache=True)
@@ -154,3 +161,268 @@ def dgcm_junction(cn, s, qd, ko, z, hv, c3, vol, rate, psi, dt, h_guess):
         y = y_new
     vg = c3 / y
     return hv + y, vg, (vg - e) / pdt
+
+
+# ---------------------------------------------------------------- compiled pipe updates
+#
+# The engine's cavity state (``transient.state.Models``): ``pt`` a row per quantity and a
+# column per point, ``nv`` a row per node and a column per quantity, in these slots:
+CV_HV, CV_C3, CV_QU, CV_VOL, CV_RATE, CV_MAX, CV_VT, CV_QUO = 0, 1, 2, 3, 4, 5, 6, 7
+#   vapour head [m], C3 [m⁴], upstream-side flow Q_u [m³/s], volume [m³], its growth rate
+#   [m³/s], largest volume [m³], volume counted as "at vapour" [m³], Q_u of the last step
+NV_HV, NV_C3, NV_VOL, NV_RATE, NV_MAX, NV_FIX, NV_VT = 0, 1, 2, 3, 4, 5, 6
+#   the same by node, and NV_FIX: 1 while a DVCM junction in a device cluster is pinned at
+#   its vapour head
+#
+# The interior kernels below take a pipe's points in one or a few passes whose loops
+# compile to SIMD code: each pass streams a few arrays (a loop that writes many arrays at
+# once is left scalar by LLVM, which cannot prove them apart) and selects instead of
+# branching; a pipe's points beyond CHUNK are taken a chunk at a time so that the
+# scratch rows stay in the L1 cache. Q of a cavitating point is its downstream-side
+# flow, pt[CV_QU] its upstream-side flow; a weighting model's U is added at the
+# characteristics' feet (``w_a``: the downstream-side terms' sum, ``w_b``: the
+# upstream-side one; placeholders unless ``weighting``).
+CHUNK = 512  # points per chunk
+
+
+@njit(cache=True, inline="always")
+def _feet(b, r, rl, ha, qa, hb, qb):
+    """The characteristics' constants (CP, CM) [m] at a point from its upstream neighbour's
+    head and flow (ha, qa) and its downstream neighbour's head and upstream-side flow."""
+    cp = ha + b * qa - (r * abs(qa) + rl) * qa
+    cm = hb - b * qb + (r * abs(qb) + rl) * qb
+    return cp, cm
+
+
+@njit(cache=True)
+def _keep_old_flow(qu, quo, lo, hi):
+    """Q_u of the last step, kept in quo for points lo .. hi (inclusive)."""
+    a = qu[lo:hi + 1]
+    out = quo[lo:hi + 1]
+    for k in range(hi + 1 - lo):
+        out[k] = a[k]
+
+
+@njit(cache=True)
+def _liquid_pass(b, ib, r, rl, gain, weighting, lo, hi, H, Q, quo, w_a, w_b, hv, vol, Hn,
+                 Qn, qu):
+    """Every point of lo .. hi - 1 as liquid (H = (CP + CM)/2, Q = Q_u = (CP - CM)/(2B),
+    ``ib`` = 1/B as :func:`dvcm_section` takes it);
+    returns how many are cavitating (a DVCM cavity held, or the liquid head below vapour),
+    to be taken again by :func:`_dvcm_points`."""
+    n = hi - lo
+    ha = H[lo - 1:hi - 1]
+    hb = H[lo + 1:hi + 1]
+    qa = Q[lo - 1:hi - 1]
+    qb = quo[lo + 1:hi + 1]
+    h_v = hv[lo:hi]
+    v_old = vol[lo:hi]
+    h_out = Hn[lo:hi]
+    q_out = Qn[lo:hi]
+    qu_out = qu[lo:hi]
+    count = 0
+    if weighting:
+        ya = w_a[lo - 1:hi - 1]
+        yb = w_b[lo + 1:hi + 1]
+        for k in range(n):
+            cp, cm = _feet(b, r, rl, ha[k], qa[k], hb[k], qb[k])
+            cp -= gain * ya[k]
+            cm += gain * yb[k]
+            h = 0.5 * (cp + cm)
+            q = 0.5 * (cp - cm) * ib
+            h_out[k] = h
+            q_out[k] = q
+            qu_out[k] = q
+            count += (v_old[k] > 0.0) | (h < h_v[k])
+    else:
+        for k in range(n):
+            cp, cm = _feet(b, r, rl, ha[k], qa[k], hb[k], qb[k])
+            h = 0.5 * (cp + cm)
+            q = 0.5 * (cp - cm) * ib
+            h_out[k] = h
+            q_out[k] = q
+            qu_out[k] = q
+            count += (v_old[k] > 0.0) | (h < h_v[k])
+    return count
+
+
+@njit(cache=True)
+def _dvcm_points(b, bb, r, rl, gain, weighting, psi, dt, lo, hi, H, Q, quo, w_a, w_b, pt,
+                 pt_t, Hn, Qn):
+    """The cavitating points of lo .. hi - 1 after :func:`_liquid_pass` (its liquid head
+    in Hn): :func:`dvcm_section` from the same CP, CM; their largest volume and steps at
+    vapour (a liquid point keeps ∀ = rate = 0 and both)."""
+    for k in range(lo, hi):
+        if pt[CV_VOL, k] > 0.0 or Hn[k] < pt[CV_HV, k]:
+            cp, cm = _feet(b, r, rl, H[k - 1], Q[k - 1], H[k + 1], quo[k + 1])
+            if weighting:
+                cp -= gain * w_a[k - 1]
+                cm += gain * w_b[k + 1]
+            hp, qu, qp, v, rt = dvcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_VOL, k],
+                                             pt[CV_RATE, k], psi, dt)
+            Hn[k] = hp
+            Qn[k] = qp
+            pt[CV_QU, k] = qu
+            pt[CV_VOL, k] = v
+            pt[CV_RATE, k] = rt
+            if v > pt[CV_MAX, k]:
+                pt[CV_MAX, k] = v
+            if v > pt[CV_VT, k]:
+                pt_t[k] += 1
+
+
+@njit(cache=True)
+def envelope(lo, hi, h, h_max, h_min):
+    """Head envelope [m] of points lo .. hi - 1."""
+    a = h[lo:hi]
+    up = h_max[lo:hi]
+    down = h_min[lo:hi]
+    for k in range(hi - lo):
+        up[k] = max(up[k], a[k])
+        down[k] = min(down[k], a[k])
+
+
+@njit(cache=True)
+def dvcm_interiors(weighting, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
+                   p_uf, w_a, w_b, pt, pt_t):
+    """One step of every pipe's interior points with DVCM cavities (quasi-steady or, with
+    ``weighting``, weighting-function friction): all points as liquid in one pass, then
+    the few at or below vapour by :func:`dvcm_section`, then the envelope."""
+    qu = pt[CV_QU]
+    quo = pt[CV_QUO]
+    hv = pt[CV_HV]
+    vol = pt[CV_VOL]
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        gain = p_uf[p, 1]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        _keep_old_flow(qu, quo, lo, hi)
+        for c0 in range(lo, hi, CHUNK):
+            c1 = min(c0 + CHUNK, hi)
+            if _liquid_pass(b, 1.0 / bb, r, rl, gain, weighting, c0, c1, H, Q, quo, w_a, w_b,
+                            hv, vol, Hn, Qn, qu) > 0:
+                _dvcm_points(b, bb, r, rl, gain, weighting, psi, dt, c0, c1, H, Q, quo, w_a,
+                             w_b, pt, pt_t, Hn, Qn)
+            envelope(c0, c1, Hn, Hmax, Hmin)
+
+
+@njit(cache=True, error_model="numpy")
+def _dgcm_pass(b, bb, r, rl, gain, weighting, psi, dt, lo, hi, H, Q, quo, w_a, w_b, hv, c3,
+               vol, rate, Hn, Qn, qu):
+    """:func:`dgcm_section` at every point of lo .. hi - 1 (numpy's division semantics: a
+    zero divisor gives inf or NaN, which the engine's head check reports)."""
+    n = hi - lo
+    ha = H[lo - 1:hi - 1]
+    hb = H[lo + 1:hi + 1]
+    qa = Q[lo - 1:hi - 1]
+    qb = quo[lo + 1:hi + 1]
+    h_v = hv[lo:hi]
+    c_3 = c3[lo:hi]
+    v_io = vol[lo:hi]
+    r_io = rate[lo:hi]
+    h_out = Hn[lo:hi]
+    q_out = Qn[lo:hi]
+    qu_out = qu[lo:hi]
+    ya = w_a[lo - 1:hi - 1] if weighting else w_a[:0]
+    yb = w_b[lo + 1:hi + 1] if weighting else w_b[:0]
+    for k in range(n):
+        cp, cm = _feet(b, r, rl, ha[k], qa[k], hb[k], qb[k])
+        if weighting:
+            cp -= gain * ya[k]
+            cm += gain * yb[k]
+        hp, q_u, qp, v, rt = dgcm_section(cp, cm, bb, h_v[k], c_3[k], v_io[k], r_io[k], psi, dt)
+        h_out[k] = hp
+        q_out[k] = qp
+        qu_out[k] = q_u
+        v_io[k] = v
+        r_io[k] = rt
+
+
+@njit(cache=True)
+def _gas_tally(lo, hi, vol, vol_max, vol_vapour, steps):
+    """Largest gas volume and steps at vapour of points lo .. hi - 1."""
+    v = vol[lo:hi]
+    top = vol_max[lo:hi]
+    vt = vol_vapour[lo:hi]
+    t = steps[lo:hi]
+    for k in range(hi - lo):
+        top[k] = max(top[k], v[k])
+        t[k] += 1 if v[k] > vt[k] else 0
+
+
+@njit(cache=True)
+def dgcm_interiors(weighting, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
+                   p_uf, w_a, w_b, pt, pt_t):
+    """One step of every pipe's interior points with DGCM free gas (quasi-steady or, with
+    ``weighting``, weighting-function friction): the gas law at every point in one pass,
+    then the largest volumes and steps at vapour, then the envelope."""
+    qu = pt[CV_QU]
+    quo = pt[CV_QUO]
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        gain = p_uf[p, 1]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        _keep_old_flow(qu, quo, lo, hi)
+        for c0 in range(lo, hi, CHUNK):
+            c1 = min(c0 + CHUNK, hi)
+            _dgcm_pass(b, bb, r, rl, gain, weighting, psi, dt, c0, c1, H, Q, quo, w_a, w_b,
+                       pt[CV_HV], pt[CV_C3], pt[CV_VOL], pt[CV_RATE], Hn, Qn, qu)
+            _gas_tally(c0, c1, pt[CV_VOL], pt[CV_MAX], pt[CV_VT], pt_t)
+            envelope(c0, c1, Hn, Hmax, Hmin)
+
+
+@njit(cache=True)
+def brunone_cavity_interiors(dvcm, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
+                             p_uf, pt, pt_t):
+    """One step of every pipe's interior points with Brunone's term and DVCM (``dvcm``) or
+    DGCM cavities, point after point: the gradient term at a point looks at the volume its
+    upstream neighbour has just taken. ``Qn`` holds the previous step's flows on entry."""
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        kk = p_uf[p, 0]
+        for k in range(p_off[p] + 1, p_off[p + 1] - 1):
+            qa = Q[k - 1]
+            qo_d = Qn[k]
+            qb = pt[CV_QU, k + 1]
+            qo_u = pt[CV_QUO, k]
+            pt[CV_QUO, k] = pt[CV_QU, k]
+            cp = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
+            cm = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
+            # no gradient term at or beside a cavity: there Q_B - Q_A is largely the
+            # cavity's growth, not a velocity gradient of the liquid
+            dqx = 0.5 * (qb - qa)
+            if (pt[CV_VOL, k] > pt[CV_VT, k] or pt[CV_VOL, k - 1] > pt[CV_VT, k - 1]
+                    or pt[CV_VOL, k + 1] > pt[CV_VT, k + 1]):
+                dqx = 0.0
+            cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u)
+            cm += brunone_loss(kk, b, qa + qb, dqx, qo_d)
+            if dvcm:
+                hp, qu, qp, vol, rate = dvcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_VOL, k],
+                                                     pt[CV_RATE, k], psi, dt)
+            else:
+                hp, qu, qp, vol, rate = dgcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_C3, k],
+                                                     pt[CV_VOL, k], pt[CV_RATE, k], psi, dt)
+            pt[CV_QU, k] = qu
+            pt[CV_VOL, k] = vol
+            pt[CV_RATE, k] = rate
+            if vol > pt[CV_MAX, k]:
+                pt[CV_MAX, k] = vol
+            if vol > pt[CV_VT, k]:
+                pt_t[k] += 1
+            Hn[k] = hp
+            Qn[k] = qp
+            if hp > Hmax[k]:
+                Hmax[k] = hp
+            if hp < Hmin[k]:
+                Hmin[k] = hp

@@ -1,9 +1,12 @@
 """The element kinds the engine knows, and their integer codes (assigned here, once).
 
-Two-port devices (zero-length links solved in the device clusters) and surge-protection
-devices at nodes. Each kind is one module of ``hydronet.elements``; ``elements.dispatch``
-is the only compiled module that branches over the codes. To add a kind: write its module,
-add its line here and its branch in ``dispatch`` (and its card in ``components/``).
+Two-port devices (zero-length links solved in the device clusters), surge-protection
+devices at nodes, and the pipes' unsteady friction and cavity models. Each kind is one
+module of ``hydronet.elements``; ``elements.dispatch`` is the only compiled module that
+branches over the device codes. To add a kind: write its module, add its line here and its
+branch in ``dispatch`` (and its card in ``components/``). The pipe models' codes select
+their compiled updates in ``transient.kernels`` (``pipe_interiors_x``, the pipe ends), each
+update living in its model's module (``unsteady_friction``, ``cavity``).
 """
 
 from __future__ import annotations
@@ -44,6 +47,23 @@ SURGE_KINDS: dict[str, tuple[int, ModuleType]] = {
     "surge_anticipator": (SURGE_ANTICIPATOR, surge_anticipator),
 }
 STORING = frozenset({SURGE_TANK, ONE_WAY_TANK, AIR_VESSEL})  # can supply a demand
+
+# ---- pipe models (Models.mode[0], Models.mode[1]): friction option -> code, cavity option
+# -> code; the laws and their compiled updates are in unsteady_friction.py and cavity.py
+QUASI_STEADY, BRUNONE, WEIGHTING = 0, 1, 2
+FRICTION_KINDS: dict[str, int] = {
+    "quasi-steady": QUASI_STEADY,  # the pipe's steady law at the instantaneous flow
+    "none": QUASI_STEADY,  # (frictionless: the steady law with R = 0)
+    "brunone": BRUNONE,  # instantaneous-acceleration term, centred on the new point
+    "zielke": WEIGHTING,  # laminar weighting function, recursive exponential terms
+    "vardy-brown": WEIGHTING,  # smooth-pipe turbulent weighting function, likewise
+}
+NO_CAVITY, DVCM, DGCM = 0, 1, 2
+CAVITY_KINDS: dict[str | None, int] = {
+    None: NO_CAVITY,  # liquid throughout (heads below vapour are reported, not modelled)
+    "dvcm": DVCM,  # discrete vapour cavities at every section
+    "dgcm": DGCM,  # discrete free-gas cavities at every section
+}
 
 
 def surge_code(kind: str) -> int:

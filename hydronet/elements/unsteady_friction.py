@@ -141,3 +141,120 @@ def brunone_loss(k, b, q_sign, dq_segment, q_old):
     if q_sign < 0.0:
         dqx = -dqx
     return k * b * (dqx - 0.5 * q_old)
+
+
+# ---------------------------------------------------------------- compiled pipe updates
+#
+# The engine's rows (``transient.state.Models``): ``p_uf`` (pipes, 3) Brunone's k, the
+# weighting gain c [s/m²], the laminar steady resistance per segment [s/m²]; ``w_e``,
+# ``w_g`` (pipes, J) each term's decay and gain (zero-padded past a pipe's own terms);
+# ``w_y`` (J+1, points) the terms y_j [m³/s] and their sum in the last row.
+CHUNK = 512  # points per chunk of the weighting terms' recursion (scratch in L1)
+
+
+@njit(cache=True)
+def brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf):
+    """One step of every pipe's interior points with Brunone's term, no cavities (the same
+    on both characteristics, centred on the new point; see :func:`brunone_loss`). ``Qn``
+    holds the previous step's flows on entry, the new ones on return. The neighbours as
+    shifted slices: the loop vectorises."""
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        kk = p_uf[p, 0]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        ha_s = H[lo - 1:hi - 1]
+        hb_s = H[lo + 1:hi + 1]
+        qa_s = Q[lo - 1:hi - 1]
+        qb_s = Q[lo + 1:hi + 1]
+        q_io = Qn[lo:hi]
+        h_out = Hn[lo:hi]
+        h_max = Hmax[lo:hi]
+        h_min = Hmin[lo:hi]
+        for k in range(hi - lo):
+            qa = qa_s[k]
+            qb = qb_s[k]
+            cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
+            cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
+            w = brunone_loss(kk, b, qa + qb, 0.5 * (qb - qa), q_io[k])
+            cp -= w
+            cm += w
+            hp = 0.5 * (cp + cm)
+            q_io[k] = 0.5 * (cp - cm) / bb
+            h_out[k] = hp
+            h_max[k] = max(h_max[k], hp)
+            h_min[k] = min(h_min[k], hp)
+
+
+@njit(cache=True)
+def weighting_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y):
+    """One step of every pipe's interior points with a weighting model's U at the
+    characteristics' feet (c·Σy_j of the foot's point), no cavities."""
+    last = w_y.shape[0] - 1
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        gain = p_uf[p, 1]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        ha_s = H[lo - 1:hi - 1]
+        hb_s = H[lo + 1:hi + 1]
+        qa_s = Q[lo - 1:hi - 1]
+        qb_s = Q[lo + 1:hi + 1]
+        ya_s = w_y[last, lo - 1:hi - 1]
+        yb_s = w_y[last, lo + 1:hi + 1]
+        q_out = Qn[lo:hi]
+        h_out = Hn[lo:hi]
+        h_max = Hmax[lo:hi]
+        h_min = Hmin[lo:hi]
+        for k in range(hi - lo):
+            qa = qa_s[k]
+            qb = qb_s[k]
+            cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
+            cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
+            cp -= gain * ya_s[k]
+            cm += gain * yb_s[k]
+            hp = 0.5 * (cp + cm)
+            q_out[k] = 0.5 * (cp - cm) / bb
+            h_out[k] = hp
+            h_max[k] = max(h_max[k], hp)
+            h_min[k] = min(h_min[k], hp)
+
+
+@njit(cache=True)
+def weighting_terms_step(p_off, q_new, q_old, w_e, w_g, w_y):
+    """y_j <- e_j·y_j + g_j·ΔQ at every point (ΔQ = q_new - q_old [m³/s]) and their sum,
+    first term first, in the last row of ``w_y``: a chunk of points at a time, term by
+    term. The points are indexed unsigned, straight into ``w_y`` (no slices): the term
+    loops then vectorise with no per-call set-up, which dominates on pipes of a few
+    hundred points; a pipe's zero-padded terms are skipped (they stay zero)."""
+    dq = np.empty(CHUNK)
+    total = np.empty(CHUNK)
+    last = w_y.shape[0] - 1
+    for p in range(p_off.shape[0] - 1):
+        decay = w_e[p]
+        gain = w_g[p]
+        n_terms = decay.shape[0]
+        while n_terms > 0 and decay[n_terms - 1] == 0.0 and gain[n_terms - 1] == 0.0:
+            n_terms -= 1
+        for c0 in range(p_off[p], p_off[p + 1], CHUNK):
+            m = min(CHUNK, p_off[p + 1] - c0)
+            for k in range(m):
+                i = np.uint64(c0 + k)
+                dq[k] = q_new[i] - q_old[i]
+                total[k] = 0.0
+            for j in range(n_terms):
+                e = decay[j]
+                g = gain[j]
+                for k in range(m):
+                    i = np.uint64(c0 + k)
+                    v = e * w_y[j, i] + g * dq[k]
+                    w_y[j, i] = v
+                    total[k] += v
+            for k in range(m):
+                w_y[last, np.uint64(c0 + k)] = total[k]

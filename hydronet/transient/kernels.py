@@ -38,9 +38,27 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from hydronet.elements import dispatch
+from hydronet.elements import cavity, dispatch
 from hydronet.elements import pilot_valve as pilot
-from hydronet.elements.cavity import dgcm_junction, dgcm_section, dvcm_section
+from hydronet.elements import unsteady_friction as uf
+from hydronet.elements.cavity import (
+    CV_C3,
+    CV_HV,
+    CV_MAX,
+    CV_QU,
+    CV_QUO,
+    CV_RATE,
+    CV_VOL,
+    CV_VT,
+    NV_C3,
+    NV_FIX,
+    NV_HV,
+    NV_MAX,
+    NV_RATE,
+    NV_VOL,
+    NV_VT,
+    dgcm_junction,
+)
 from hydronet.elements.junction import (
     CUT_OFF_FLOW,
     cut_off_head,
@@ -49,21 +67,27 @@ from hydronet.elements.junction import (
     tank_admitting,
     tank_limited,
 )
+from hydronet.elements.registry import (
+    BRUNONE,
+    DGCM,
+    DVCM,
+    NO_CAVITY,
+    QUASI_STEADY,
+    WEIGHTING,
+)
 from hydronet.elements.unsteady_friction import brunone_loss
 from hydronet.elements.valve import resistance
 from hydronet.transient.controls import first_fired
 from hydronet.transient.state import INACTIVE, JUNCTION, RESERVOIR, TANK
 from hydronet.units import G
 
-__all__ = ["INACTIVE", "JUNCTION", "RESERVOIR", "TANK", "advance"]
+__all__ = ["BRUNONE", "CV_C3", "CV_HV", "CV_MAX", "CV_QU", "CV_QUO", "CV_RATE", "CV_VOL",
+           "CV_VT", "DGCM", "DVCM", "INACTIVE", "JUNCTION", "NO_CAVITY", "NV_C3", "NV_FIX",
+           "NV_HV", "NV_MAX", "NV_RATE", "NV_VOL", "NV_VT", "QUASI_STEADY", "RESERVOIR",
+           "TANK", "WEIGHTING", "advance"]
 OK, BAD_HEAD, NO_CONVERGENCE, TRIGGERED = 0, 1, 2, 3
 HEAD_LIMIT = 1.0e5  # m; a head beyond this means the run went unstable
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}  # no nnan/ninf: NaN checks must work
-# unsteady friction and cavity models (see the end of this module)
-QUASI_STEADY, BRUNONE, WEIGHTING = 0, 1, 2
-NO_CAVITY, DVCM, DGCM = 0, 1, 2
-CV_HV, CV_C3, CV_QU, CV_VOL, CV_RATE, CV_MAX, CV_VT, CV_QUO = 0, 1, 2, 3, 4, 5, 6, 7
-NV_HV, NV_C3, NV_VOL, NV_RATE, NV_MAX, NV_FIX, NV_VT = 0, 1, 2, 3, 4, 5, 6
 GAS_HEAD_FLOOR = 1.0e-9  # m; a Newton iterate this close to the vapour head is held there
 
 
@@ -1213,39 +1237,11 @@ def advance(step0, n_steps, dt, e, err):
 
 # ---------------------------------------------------------------- unsteady friction, cavities
 #
-# Used only when a run selects an unsteady friction model or a cavity model (x_mode); the
-# quasi-steady path above is untouched. Packed arrays:
-#   x_mode  int64[2]     friction model (QUASI_STEADY, BRUNONE, WEIGHTING), cavity model
-#   x_par   float64[1]   ψ, the weight of the new cavity growth rate
-#   p_uf    (pipes, 3)   Brunone's k; the weighting gain c [s/m²] (U = c Σ y_j); the linear
-#                        (laminar) steady resistance per segment [s/m²], beside R Q|Q|
-#   w_e, w_g (pipes, J)  recursive decay and gain of each weighting-function term
-#   w_y     (J+1, points) the terms' state y_j [m³/s] (of the downstream-side flow), and
-#                        their sum in the last row
-#   w_yu    (J+1, points) the same of a cavitating point's upstream-side flow
-#   pt      (8, points)  by point: vapour head, C3, upstream-side flow Q_u, cavity volume,
-#                        its growth rate, largest volume, volume counted as "at vapour",
-#                        Q_u of the previous step
-#   nv      (nodes, 7)   per node: vapour head, C3, volume, rate, largest volume, pinned at
-#                        vapour (DVCM), volume counted as "at vapour"
-#   pt_t, nv_t           steps each point / node spent at vapour
-# Unused arrays are (·, 1) placeholders (nv: (1, 7)). The point arrays hold a row per
-# quantity so that the kernels below stream each row: their loops over points touch a few
-# contiguous rows each and compile to SIMD code (a loop that reads and writes many arrays
-# at once is left scalar by LLVM, which cannot prove them apart); a pipe's points are
-# taken in chunks of CHUNK, whose scratch rows stay in the L1 cache.
-
-CHUNK = 512  # points per chunk of the cavity and weighting kernels
-SHORT = 32  # interior points below which a pipe's cavity sections are taken point by point
-# the DGCM law with numpy's division semantics (a zero divisor gives inf or NaN, as the
-# engine's BAD_HEAD check then reports, instead of raising): a loop calling it vectorises
-_dgcm_section_np = njit(error_model="numpy")(dgcm_section.py_func)
-
-
-@njit(cache=True)
-def _weighting_loss(p_uf, p, w_y, k):
-    """U [m] of the weighting-function model along a characteristic from point ``k``."""
-    return p_uf[p, 1] * w_y[w_y.shape[0] - 1, k]
+# Used only when a run selects an unsteady friction model or a cavity model (Models.mode:
+# elements.registry's codes); the quasi-steady path above is untouched. Each model's
+# compiled update is in its module (elements.unsteady_friction, elements.cavity, which
+# also name the slots of the packed rows, see transient.state.Models); here the pipe ends
+# and the choice of update. Unused arrays are (·, 1) placeholders (nv: (1, 7)).
 
 
 @njit(cache=True)
@@ -1255,6 +1251,7 @@ def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, 
     its start and C+ at its end (the upstream-side flow of a cavitating neighbour). With
     Brunone's model ``p_iB`` is 1/B' (see :func:`pipe_interiors_x`) and the gradient at
     the end point is taken at the previous step, one segment in."""
+    last = w_y.shape[0] - 1
     for p in range(p_off.shape[0] - 1):
         b = p_B[p]
         ib = p_iB[p]
@@ -1265,7 +1262,7 @@ def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, 
         q = Qa[k0 + 1] if cmode == NO_CAVITY else pt[CV_QU, k0 + 1]
         big_cm = Ha[k0 + 1] - b * q + (r * abs(q) + rl) * q
         if fmode == WEIGHTING:
-            big_cm += _weighting_loss(p_uf, p, w_y if cmode == NO_CAVITY else w_yu, k0 + 1)
+            big_cm += p_uf[p, 1] * (w_y if cmode == NO_CAVITY else w_yu)[last, k0 + 1]
         elif fmode == BRUNONE:
             j = min(k0 + 2, kn)
             dqx = (Qo[j] - Qo[k0]) / (j - k0)
@@ -1275,7 +1272,7 @@ def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, 
         q = Qa[kn - 1]
         big_cp = Ha[kn - 1] + b * q - (r * abs(q) + rl) * q
         if fmode == WEIGHTING:
-            big_cp -= _weighting_loss(p_uf, p, w_y, kn - 1)
+            big_cp -= p_uf[p, 1] * w_y[last, kn - 1]
         elif fmode == BRUNONE:
             j = max(kn - 2, k0)
             dqx = (Qo[kn] - Qo[j]) / (kn - j)
@@ -1293,7 +1290,8 @@ def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, 
 @njit(cache=True)
 def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
                      p_uf, w_y, w_yu, pt, pt_t):
-    """Interior points with unsteady friction and/or a cavity model at every point.
+    """Interior points with unsteady friction and/or a cavity model at every point: the
+    update of the run's models (elements.unsteady_friction, elements.cavity).
 
     ``Qn`` holds the flows of the previous step on entry (the engine's double buffer) and
     the new flows on return; Q is the downstream-side flow of a cavitating point,
@@ -1302,262 +1300,22 @@ def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn,
     the two interleaved meshes of the Courant-1 grid (an odd-even sawtooth otherwise):
     ΔQ_t = (Q_P - Q_P,old)/2 over 2 dt, ΔQ_x = (Q_B - Q_A)/2 across P, which makes both
     characteristics' slope B' = B (1 + k/2) = 1/p_iB."""
+    last = w_y.shape[0] - 1
     if cmode == NO_CAVITY:
-        _liquid_interiors(fmode, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y)
-    elif fmode == BRUNONE:
-        _brunone_cavity_interiors(cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
-                                  Hmin, p_uf, pt, pt_t)
-    else:
-        _cavity_interiors(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
-                          Hmin, p_uf, w_y, w_yu, pt, pt_t)
-
-
-@njit(cache=True)
-def _liquid_interiors(fmode, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y):
-    """Interior points without a cavity model, Brunone's or a weighting model (the
-    neighbours as shifted slices, as in :func:`pipe_interiors`: the loops vectorise).
-    Without cavities Brunone's term is the same on both characteristics."""
-    last = w_y.shape[0] - 1
-    for p in range(p_off.shape[0] - 1):
-        b = p_B[p]
-        bb = 1.0 / p_iB[p]
-        r = p_R[p]
-        rl = p_uf[p, 2]
-        kk = p_uf[p, 0]
-        gain = p_uf[p, 1]
-        lo = p_off[p] + 1
-        hi = p_off[p + 1] - 1
-        ha_s = H[lo - 1:hi - 1]
-        hb_s = H[lo + 1:hi + 1]
-        qa_s = Q[lo - 1:hi - 1]
-        qb_s = Q[lo + 1:hi + 1]
-        q_io = Qn[lo:hi]  # the previous step's flows in, the new ones out
-        h_out = Hn[lo:hi]
-        h_max = Hmax[lo:hi]
-        h_min = Hmin[lo:hi]
         if fmode == BRUNONE:
-            for k in range(hi - lo):
-                qa = qa_s[k]
-                qb = qb_s[k]
-                cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
-                cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
-                w = brunone_loss(kk, b, qa + qb, 0.5 * (qb - qa), q_io[k])
-                cp -= w
-                cm += w
-                hp = 0.5 * (cp + cm)
-                q_io[k] = 0.5 * (cp - cm) / bb
-                h_out[k] = hp
-                h_max[k] = max(h_max[k], hp)
-                h_min[k] = min(h_min[k], hp)
+            uf.brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf)
         else:
-            ya_s = w_y[last, lo - 1:hi - 1]
-            yb_s = w_y[last, lo + 1:hi + 1]
-            for k in range(hi - lo):
-                qa = qa_s[k]
-                qb = qb_s[k]
-                cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
-                cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
-                cp -= gain * ya_s[k]
-                cm += gain * yb_s[k]
-                hp = 0.5 * (cp + cm)
-                q_io[k] = 0.5 * (cp - cm) / bb
-                h_out[k] = hp
-                h_max[k] = max(h_max[k], hp)
-                h_min[k] = min(h_min[k], hp)
-
-
-@njit(cache=True)
-def _brunone_cavity_interiors(cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
-                              Hmin, p_uf, pt, pt_t):
-    """Interior points with Brunone's model and a cavity model, point after point: the
-    gradient term at a point looks at the volume its upstream neighbour has just taken."""
-    for p in range(p_off.shape[0] - 1):
-        b = p_B[p]
-        bb = 1.0 / p_iB[p]
-        r = p_R[p]
-        rl = p_uf[p, 2]
-        kk = p_uf[p, 0]
-        for k in range(p_off[p] + 1, p_off[p + 1] - 1):
-            qa = Q[k - 1]
-            qo_d = Qn[k]
-            qb = pt[CV_QU, k + 1]
-            qo_u = pt[CV_QUO, k]
-            pt[CV_QUO, k] = pt[CV_QU, k]
-            cp = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
-            cm = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
-            # no gradient term at or beside a cavity: there Q_B - Q_A is largely the
-            # cavity's growth, not a velocity gradient of the liquid
-            dqx = 0.5 * (qb - qa)
-            if (pt[CV_VOL, k] > pt[CV_VT, k] or pt[CV_VOL, k - 1] > pt[CV_VT, k - 1]
-                    or pt[CV_VOL, k + 1] > pt[CV_VT, k + 1]):
-                dqx = 0.0
-            cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u)
-            cm += brunone_loss(kk, b, qa + qb, dqx, qo_d)
-            if cmode == DVCM:
-                hp, qu, qp, vol, rate = dvcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_VOL, k],
-                                                     pt[CV_RATE, k], psi, dt)
-            else:
-                hp, qu, qp, vol, rate = dgcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_C3, k],
-                                                     pt[CV_VOL, k], pt[CV_RATE, k], psi, dt)
-            pt[CV_QU, k] = qu
-            pt[CV_VOL, k] = vol
-            pt[CV_RATE, k] = rate
-            if vol > pt[CV_MAX, k]:
-                pt[CV_MAX, k] = vol
-            if vol > pt[CV_VT, k]:
-                pt_t[k] += 1
-            Hn[k] = hp
-            Qn[k] = qp
-            if hp > Hmax[k]:
-                Hmax[k] = hp
-            if hp < Hmin[k]:
-                Hmin[k] = hp
-
-
-@njit(cache=True)
-def _cavity_interiors(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
-                      p_uf, w_y, w_yu, pt, pt_t):
-    """Interior points with a cavity model and quasi-steady or weighting friction, a chunk
-    of points at a time in passes that vectorise: the characteristics, the sections (DVCM:
-    as liquid, then the few at or below vapour by :func:`dvcm_section`), the envelopes. A
-    pipe of fewer than SHORT interior points is taken point by point (the same
-    arithmetic, so the results do not depend on the path)."""
-    last = w_y.shape[0] - 1
-    weighting = fmode == WEIGHTING
-    cp = np.empty(CHUNK)
-    cm = np.empty(CHUNK)
-    qu_all = pt[CV_QU]
-    quo_all = pt[CV_QUO]
-    for p in range(p_off.shape[0] - 1):
-        b = p_B[p]
-        bb = 1.0 / p_iB[p]
-        r = p_R[p]
-        rl = p_uf[p, 2]
-        gain = p_uf[p, 1]
-        lo = p_off[p] + 1
-        hi = p_off[p + 1] - 1
-        if hi - lo < SHORT:  # too few points to repay the passes: point after point,
-            for k in range(lo, hi):  # the same arithmetic
-                qa = Q[k - 1]
-                qb = pt[CV_QU, k + 1]
-                pt[CV_QUO, k] = pt[CV_QU, k]
-                c_p = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
-                c_m = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
-                if weighting:
-                    c_p -= gain * w_y[last, k - 1]
-                    c_m += gain * w_yu[last, k + 1]
-                if cmode == DVCM:
-                    hp, qu, qp, v, rt = dvcm_section(c_p, c_m, bb, pt[CV_HV, k], pt[CV_VOL, k],
-                                                     pt[CV_RATE, k], psi, dt)
-                else:
-                    hp, qu, qp, v, rt = _dgcm_section_np(c_p, c_m, bb, pt[CV_HV, k],
-                                                         pt[CV_C3, k], pt[CV_VOL, k],
-                                                         pt[CV_RATE, k], psi, dt)
-                pt[CV_QU, k] = qu
-                pt[CV_VOL, k] = v
-                pt[CV_RATE, k] = rt
-                pt[CV_MAX, k] = max(pt[CV_MAX, k], v)
-                if v > pt[CV_VT, k]:
-                    pt_t[k] += 1
-                Hn[k] = hp
-                Qn[k] = qp
-                Hmax[k] = max(Hmax[k], hp)
-                Hmin[k] = min(Hmin[k], hp)
-            continue
-        # Q_u of the last step; the end point's as step 4 of advance sets it again
-        _copy(qu_all[lo:hi + 1], quo_all[lo:hi + 1], hi + 1 - lo)
-        for c0 in range(lo, hi, CHUNK):
-            c1 = min(c0 + CHUNK, hi)
-            n = c1 - c0
-            _characteristics(b, r, rl, H[c0 - 1:c1 - 1], H[c0 + 1:c1 + 1], Q[c0 - 1:c1 - 1],
-                             quo_all[c0 + 1:c1 + 1], cp, cm, n)
-            if weighting:
-                _weighting_feet(gain, w_y[last, c0 - 1:c1 - 1], w_yu[last, c0 + 1:c1 + 1], cp,
-                                cm, n)
-            h_out = Hn[c0:c1]
-            q_out = Qn[c0:c1]
-            qu_out = qu_all[c0:c1]
-            hv = pt[CV_HV, c0:c1]
-            vol = pt[CV_VOL, c0:c1]
-            rate = pt[CV_RATE, c0:c1]
-            if cmode == DVCM:
-                _as_liquid(cp, cm, bb, h_out, q_out, qu_out, n)
-                for k in range(n):  # a liquid section keeps ∀ = rate = 0 and its largest ∀
-                    if vol[k] > 0.0 or h_out[k] < hv[k]:
-                        hp, qu, qp, v, rt = dvcm_section(cp[k], cm[k], bb, hv[k], vol[k],
-                                                         rate[k], psi, dt)
-                        h_out[k] = hp
-                        q_out[k] = qp
-                        qu_out[k] = qu
-                        vol[k] = v
-                        rate[k] = rt
-                        if v > pt[CV_MAX, c0 + k]:
-                            pt[CV_MAX, c0 + k] = v
-                        if v > pt[CV_VT, c0 + k]:
-                            pt_t[c0 + k] += 1
-            else:
-                _dgcm_sections(cp, cm, bb, hv, pt[CV_C3, c0:c1], vol, rate, psi, dt, h_out,
-                               q_out, qu_out, n)
-                _cavity_tally(vol, pt[CV_MAX, c0:c1], pt[CV_VT, c0:c1], pt_t[c0:c1], n)
-            _envelope(h_out, Hmax[c0:c1], Hmin[c0:c1], n)
-
-
-@njit(cache=True)
-def _characteristics(b, r, rl, ha, hb, qa, qb, cp, cm, n):
-    """The quasi-steady characteristics' constants CP, CM at ``n`` points from their
-    neighbours' heads and flows (qb: the downstream neighbour's upstream-side flow)."""
-    for k in range(n):
-        a = qa[k]
-        c = qb[k]
-        cp[k] = ha[k] + b * a - (r * abs(a) + rl) * a
-        cm[k] = hb[k] - b * c + (r * abs(c) + rl) * c
-
-
-@njit(cache=True)
-def _weighting_feet(gain, ya, yb, cp, cm, n):
-    """The weighting model's U at the characteristics' feet, added to CP and CM."""
-    for k in range(n):
-        cp[k] -= gain * ya[k]
-        cm[k] += gain * yb[k]
-
-
-@njit(cache=True)
-def _as_liquid(cp, cm, bb, h_out, q_out, qu_out, n):
-    """Liquid sections: H = (CP + CM)/2, Q = Q_u = (CP - CM)/(2B)."""
-    for k in range(n):
-        h_out[k] = 0.5 * (cp[k] + cm[k])
-        q = 0.5 * (cp[k] - cm[k]) / bb
-        q_out[k] = q
-        qu_out[k] = q
-
-
-@njit(cache=True, error_model="numpy")
-def _dgcm_sections(cp, cm, bb, hv, c3, vol, rate, psi, dt, h_out, q_out, qu_out, n):
-    """DGCM sections (:func:`hydronet.elements.cavity.dgcm_section`)."""
-    for k in range(n):
-        hp, qu, qp, v, rt = _dgcm_section_np(cp[k], cm[k], bb, hv[k], c3[k], vol[k], rate[k],
-                                             psi, dt)
-        h_out[k] = hp
-        q_out[k] = qp
-        qu_out[k] = qu
-        vol[k] = v
-        rate[k] = rt
-
-
-@njit(cache=True)
-def _cavity_tally(vol, vol_max, vol_vapour, steps, n):
-    """Largest volume and steps at vapour of ``n`` sections."""
-    for k in range(n):
-        vol_max[k] = max(vol_max[k], vol[k])
-        steps[k] += 1 if vol[k] > vol_vapour[k] else 0
-
-
-@njit(cache=True)
-def _envelope(h, h_max, h_min, n):
-    """Head envelope of ``n`` points."""
-    for k in range(n):
-        h_max[k] = max(h_max[k], h[k])
-        h_min[k] = min(h_min[k], h[k])
+            uf.weighting_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf,
+                                   w_y)
+    elif fmode == BRUNONE:
+        cavity.brunone_cavity_interiors(cmode == DVCM, psi, dt, p_off, p_B, p_iB, p_R, H, Q,
+                                        Hn, Qn, Hmax, Hmin, p_uf, pt, pt_t)
+    elif cmode == DVCM:
+        cavity.dvcm_interiors(fmode == WEIGHTING, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn,
+                              Qn, Hmax, Hmin, p_uf, w_y[last], w_yu[last], pt, pt_t)
+    else:
+        cavity.dgcm_interiors(fmode == WEIGHTING, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn,
+                              Qn, Hmax, Hmin, p_uf, w_y[last], w_yu[last], pt, pt_t)
 
 
 @njit(cache=True, fastmath=FAST)
@@ -1601,52 +1359,12 @@ def _tally(step, weight, H, limit, beyond, first, n, upper):
 
 
 @njit(cache=True)
-def _copy(a, out, n):
-    for k in range(n):
-        out[k] = a[k]
-
-
-@njit(cache=True)
 def weighting_update(cmode, p_off, Qnew, Qold, w_e, w_g, w_y, w_yu, pt):
     """Advance every point's weighting-function terms by the step's flow change (with a
     cavity model also those of the upstream-side flow)."""
-    dq = np.empty(CHUNK)
-    total = np.empty(CHUNK)
-    for p in range(p_off.shape[0] - 1):
-        _recurse_terms(w_e[p], w_g[p], w_y, Qnew, Qold, p_off[p], p_off[p + 1], dq, total)
-        if cmode != NO_CAVITY:
-            _recurse_terms(w_e[p], w_g[p], w_yu, pt[CV_QU], pt[CV_QUO], p_off[p],
-                           p_off[p + 1], dq, total)
-
-
-@njit(cache=True)
-def _recurse_terms(decay, gain, terms, q_new, q_old, k0, k1, dq, total):
-    """One recursive step y_j <- e_j·y_j + g_j·ΔQ of the exponential terms (rows of
-    ``terms``) of points k0 .. k1 - 1, their sum (from the first term on) in the last row;
-    a chunk of points at a time, term by term (``dq``, ``total``: scratch rows)."""
-    n_terms = decay.shape[0]
-    for c0 in range(k0, k1, CHUNK):
-        c1 = min(c0 + CHUNK, k1)
-        n = c1 - c0
-        _change(q_new[c0:c1], q_old[c0:c1], dq, total, n)
-        for j in range(n_terms):
-            _term_step(decay[j], gain[j], terms[j, c0:c1], dq, total, n)
-        _copy(total, terms[n_terms, c0:c1], n)
-
-
-@njit(cache=True)
-def _change(q_new, q_old, dq, total, n):
-    for k in range(n):
-        dq[k] = q_new[k] - q_old[k]
-        total[k] = 0.0
-
-
-@njit(cache=True)
-def _term_step(decay, gain, y, dq, total, n):
-    for k in range(n):
-        v = decay * y[k] + gain * dq[k]
-        y[k] = v
-        total[k] += v
+    uf.weighting_terms_step(p_off, Qnew, Qold, w_e, w_g, w_y)
+    if cmode != NO_CAVITY:
+        uf.weighting_terms_step(p_off, pt[CV_QU], pt[CV_QUO], w_e, w_g, w_yu)
 
 
 @njit(cache=True)
