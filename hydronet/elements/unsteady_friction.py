@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 from hydronet.elements.pipe import KINEMATIC_VISCOSITY, LAMINAR_REYNOLDS, vardy_brown_decay
+from hydronet.elements.registry import BRUNONE, WEIGHTING
 from hydronet.units import G
 
 MODELS = ("brunone", "zielke", "vardy-brown")
@@ -150,6 +151,40 @@ def brunone_loss(k, b, q_sign, dq_segment, q_old):
 # ``w_g`` (pipes, J) each term's decay and gain (zero-padded past a pipe's own terms);
 # ``w_y`` (J+1, points) the terms y_j [m³/s] and their sum in the last row.
 CHUNK = 512  # points per chunk of the weighting terms' recursion (scratch in L1)
+
+
+@njit(cache=True)
+def liquid_interiors(fmode, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y):
+    """One step of every pipe's interior points with friction model ``fmode``
+    (``elements.registry``: BRUNONE or WEIGHTING), no cavities."""
+    if fmode == BRUNONE:
+        brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf)
+    else:
+        weighting_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y)
+
+
+@njit(cache=True, inline="always")
+def end_losses(fmode, p, p_uf, b, k0, kn, Qa, Qo, w_start, w_end, held_start, held_end):
+    """(U at a pipe's first point, U at its last) [m] of friction model ``fmode``, added to
+    its C- at the start and taken from its C+ at the end (0 if quasi-steady).
+
+    Weighting: c·Σy_j one segment in (``w_start``, ``w_end``: those sums). Brunone: the
+    gradient taken at the previous step's flows ``Qo`` one segment in, none where the end
+    node holds a cavity (``held_start``, ``held_end``)."""
+    if fmode == WEIGHTING:
+        return p_uf[p, 1] * w_start, p_uf[p, 1] * w_end
+    if fmode != BRUNONE:
+        return 0.0, 0.0
+    j = min(k0 + 2, kn)
+    dqx = (Qo[j] - Qo[k0]) / (j - k0)
+    if held_start:
+        dqx = 0.0  # the node holds a cavity (see cavity.brunone_cavity_interiors)
+    u_start = brunone_loss(p_uf[p, 0], b, Qa[k0 + 1], dqx, Qo[k0])
+    j = max(kn - 2, k0)
+    dqx = (Qo[kn] - Qo[j]) / (kn - j)
+    if held_end:
+        dqx = 0.0
+    return u_start, brunone_loss(p_uf[p, 0], b, Qa[kn - 1], dqx, Qo[kn])
 
 
 @njit(cache=True)

@@ -51,8 +51,8 @@ from hydronet.units import G
 
 VELOCITY_FLOOR = 1e-5  # m/s; slower steady flow gives no usable friction estimate
 DEMAND_MODELS = ("fixed", "orifice")
-FRICTION_MODELS = ("quasi-steady", "none", *uf_law.MODELS)
-CAVITATION_MODELS = (None, *cavity_law.MODELS)
+FRICTION_MODELS = tuple(registry.FRICTION_KINDS)  # ("quasi-steady", "none", *uf_law.MODELS)
+CAVITATION_MODELS = tuple(registry.CAVITY_KINDS)  # (None, *cavity_law.MODELS)
 
 
 @dataclass
@@ -459,9 +459,8 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
                      gas_fraction: float, psi: float, duration: float) -> dict:
     """The packed arrays of the unsteady friction and cavity models (see kernels.py);
     (1, ·) placeholders for the models not used."""
-    fmode = {"brunone": K.BRUNONE, "zielke": K.WEIGHTING,
-             "vardy-brown": K.WEIGHTING}.get(friction, K.QUASI_STEADY)
-    cmode = {"dvcm": K.DVCM, "dgcm": K.DGCM}.get(cavitation, K.NO_CAVITY)
+    fmode = registry.FRICTION_KINDS[friction]
+    cmode = registry.CAVITY_KINDS[cavitation]
     hv_gauge = cavity_law.vapour_gauge_head(temperature)
     off = arrays["p_off"]
     n_pts = int(off[-1])

@@ -75,7 +75,6 @@ from hydronet.elements.registry import (
     QUASI_STEADY,
     WEIGHTING,
 )
-from hydronet.elements.unsteady_friction import brunone_loss
 from hydronet.elements.valve import resistance
 from hydronet.transient.controls import first_fired
 from hydronet.transient.state import INACTIVE, JUNCTION, RESERVOIR, TANK
@@ -1248,10 +1247,12 @@ def advance(step0, n_steps, dt, e, err):
 def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, p_CM, p_CP,
                                n_Cn, Ha, Qa, Qo, p_uf, w_y, w_yu, pt):
     """Step 1 of :func:`advance` with unsteady friction and/or cavities: each pipe's C- at
-    its start and C+ at its end (the upstream-side flow of a cavitating neighbour). With
-    Brunone's model ``p_iB`` is 1/B' (see :func:`pipe_interiors_x`) and the gradient at
-    the end point is taken at the previous step, one segment in."""
+    its start and C+ at its end (the upstream-side flow of a cavitating neighbour), with
+    the friction model's U there (``unsteady_friction.end_losses``). With Brunone's model
+    ``p_iB`` is 1/B' (see :func:`pipe_interiors_x`)."""
     last = w_y.shape[0] - 1
+    cavities = cmode != NO_CAVITY
+    weighting = fmode == WEIGHTING
     for p in range(p_off.shape[0] - 1):
         b = p_B[p]
         ib = p_iB[p]
@@ -1259,26 +1260,18 @@ def boundary_characteristics_x(fmode, cmode, p_off, p_B, p_iB, p_R, p_nu, p_nd, 
         rl = p_uf[p, 2]
         k0 = p_off[p]
         kn = p_off[p + 1] - 1
-        q = Qa[k0 + 1] if cmode == NO_CAVITY else pt[CV_QU, k0 + 1]
+        u_start, u_end = uf.end_losses(
+            fmode, p, p_uf, b, k0, kn, Qa, Qo,
+            (w_yu if cavities else w_y)[last, k0 + 1] if weighting else 0.0,
+            w_y[last, kn - 1] if weighting else 0.0,
+            cavities and pt[CV_VOL, k0] > pt[CV_VT, k0],
+            cavities and pt[CV_VOL, kn] > pt[CV_VT, kn])
+        q = pt[CV_QU, k0 + 1] if cavities else Qa[k0 + 1]
         big_cm = Ha[k0 + 1] - b * q + (r * abs(q) + rl) * q
-        if fmode == WEIGHTING:
-            big_cm += p_uf[p, 1] * (w_y if cmode == NO_CAVITY else w_yu)[last, k0 + 1]
-        elif fmode == BRUNONE:
-            j = min(k0 + 2, kn)
-            dqx = (Qo[j] - Qo[k0]) / (j - k0)
-            if cmode != NO_CAVITY and pt[CV_VOL, k0] > pt[CV_VT, k0]:
-                dqx = 0.0  # the node holds a cavity (see pipe_interiors_x)
-            big_cm += brunone_loss(p_uf[p, 0], b, Qa[k0 + 1], dqx, Qo[k0])
+        big_cm += u_start
         q = Qa[kn - 1]
         big_cp = Ha[kn - 1] + b * q - (r * abs(q) + rl) * q
-        if fmode == WEIGHTING:
-            big_cp -= p_uf[p, 1] * w_y[last, kn - 1]
-        elif fmode == BRUNONE:
-            j = max(kn - 2, k0)
-            dqx = (Qo[kn] - Qo[j]) / (kn - j)
-            if cmode != NO_CAVITY and pt[CV_VOL, kn] > pt[CV_VT, kn]:
-                dqx = 0.0
-            big_cp -= brunone_loss(p_uf[p, 0], b, Qa[kn - 1], dqx, Qo[kn])
+        big_cp -= u_end
         cm = -big_cm * ib
         cp = big_cp * ib
         p_CM[p] = cm
@@ -1302,11 +1295,8 @@ def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn,
     characteristics' slope B' = B (1 + k/2) = 1/p_iB."""
     last = w_y.shape[0] - 1
     if cmode == NO_CAVITY:
-        if fmode == BRUNONE:
-            uf.brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf)
-        else:
-            uf.weighting_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf,
-                                   w_y)
+        uf.liquid_interiors(fmode, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf,
+                            w_y)
     elif fmode == BRUNONE:
         cavity.brunone_cavity_interiors(cmode == DVCM, psi, dt, p_off, p_B, p_iB, p_R, H, Q,
                                         Hn, Qn, Hmax, Hmin, p_uf, pt, pt_t)
