@@ -159,3 +159,40 @@ def test_weighting_terms_equal_their_recursion(cmode):
     K.weighting_update(cmode, s["p_off"], q_new, s["Q"], w_e, w_g, got_y, got_yu, s["pt"])
     np.testing.assert_array_equal(got_y, want_y)
     np.testing.assert_array_equal(got_yu, want_yu)
+
+
+@pytest.mark.parametrize("cmode", [K.DVCM, K.DGCM])
+@pytest.mark.parametrize("forms", [False, True])
+def test_brunone_cavity_pass_equals_the_per_point_formulas(cmode, forms):
+    """Brunone's term with cavities: a pipe holding no cavity is taken in one vectorised
+    pass, and again point by point if a cavity forms in it during the step; both give the
+    per-point formulas' numbers. Here no section holds a cavity at the start; with
+    ``forms`` the vapour heads are those of :func:`state` (cavities form), else 20 m
+    lower (none forms)."""
+    s = state(K.BRUNONE, cmode, seed=11)
+    pt = s["pt"]
+    if cmode == K.DVCM:
+        pt[K.CV_VOL] = 0.0
+        pt[K.CV_RATE] = 0.0
+    else:
+        pt[K.CV_VT] = pt[K.CV_VOL] * 1e3  # every gas volume well below "at vapour"
+    if not forms:
+        pt[K.CV_HV] -= 20.0
+    want = reference(K.BRUNONE, cmode, s)
+    got = {k: v.copy() for k, v in s.items()}
+    K.pipe_interiors_x(K.BRUNONE, cmode, PSI, DT, got["p_off"], got["p_B"], got["p_iB"],
+                       got["p_R"], got["H"], got["Q"], got["Hn"], got["Qn"], got["Hmax"],
+                       got["Hmin"], got["p_uf"], got["w_y"], got["w_yu"], got["pt"],
+                       got["pt_t"])
+    ends = s["p_off"][1:] - 1
+    got["pt"][K.CV_QUO, ends] = s["pt"][K.CV_QU, ends]
+    held = want["pt"][K.CV_VOL] > want["pt"][K.CV_VT]
+    assert held[1:SEGMENTS[0]].any() == forms  # the short pipe (one pass) forms some or none
+    inner = np.concatenate([np.arange(a + 1, b - 1) for a, b in zip(s["p_off"][:-1],
+                                                                    s["p_off"][1:],
+                                                                    strict=True)])
+    for key in ("Hn", "Qn", "Hmax", "Hmin", "pt", "pt_t"):
+        w, g = want[key], got[key]
+        if key in ("Hn", "Qn"):
+            w, g = w[inner], g[inner]
+        np.testing.assert_array_equal(g, w, err_msg=key)

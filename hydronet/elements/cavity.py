@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from hydronet.elements.unsteady_friction import brunone_loss
@@ -380,49 +381,168 @@ def dgcm_interiors(weighting, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax
 
 
 @njit(cache=True)
+def _held_count(vol, vol_vapour, lo, hi):
+    """How many of points lo .. hi - 1 hold a cavity (∀ beyond its "at vapour" volume)."""
+    v = vol[lo:hi]
+    vt = vol_vapour[lo:hi]
+    count = 0
+    for k in range(hi - lo):
+        count += v[k] > vt[k]
+    return count
+
+
+@njit(cache=True)
+def _copy(a, out):
+    for k in range(a.shape[0]):
+        out[k] = a[k]
+
+
+@njit(cache=True)
+def _brunone_liquid_pass(dvcm, kk, b, bb, r, rl, psi, dt, lo, hi, H, Q, quo, qo_u, pt, Hn,
+                         Qn):
+    """Pipe points lo .. hi - 1 with Brunone's term where no point holds a cavity nor does
+    after the step (both gradient terms kept): DVCM as liquid sections, DGCM by its law.
+    Returns how many would hold one after the step (then the pass is void: the caller
+    restores the step's inputs and takes the pipe point after point). ``bb`` [s/m²] the
+    characteristics' slope, taken as the laws take it."""
+    n = hi - lo
+    ib = 1.0 / bb
+    ha = H[lo - 1:hi - 1]
+    hb = H[lo + 1:hi + 1]
+    qa_s = Q[lo - 1:hi - 1]
+    qb_s = quo[lo + 1:hi + 1]
+    q_io = Qn[lo:hi]
+    h_out = Hn[lo:hi]
+    qu_out = pt[CV_QU, lo:hi]
+    h_v = pt[CV_HV, lo:hi]
+    count = 0
+    if dvcm:
+        for k in range(n):
+            qa = qa_s[k]
+            qb = qb_s[k]
+            cp, cm = _feet(b, r, rl, ha[k], qa, hb[k], qb)
+            dqx = 0.5 * (qb - qa)
+            cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u[k])
+            cm += brunone_loss(kk, b, qa + qb, dqx, q_io[k])
+            h = 0.5 * (cp + cm)
+            q = 0.5 * (cp - cm) * ib
+            h_out[k] = h
+            q_io[k] = q
+            qu_out[k] = q
+            count += h < h_v[k]
+        return count
+    c_3 = pt[CV_C3, lo:hi]
+    v_io = pt[CV_VOL, lo:hi]
+    r_io = pt[CV_RATE, lo:hi]
+    vt = pt[CV_VT, lo:hi]
+    for k in range(n):
+        qa = qa_s[k]
+        qb = qb_s[k]
+        cp, cm = _feet(b, r, rl, ha[k], qa, hb[k], qb)
+        dqx = 0.5 * (qb - qa)
+        cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u[k])
+        cm += brunone_loss(kk, b, qa + qb, dqx, q_io[k])
+        hp, q_u, qp, v, rt = dgcm_section(cp, cm, bb, h_v[k], c_3[k], v_io[k], r_io[k], psi,
+                                          dt)
+        h_out[k] = hp
+        q_io[k] = qp
+        qu_out[k] = q_u
+        v_io[k] = v
+        r_io[k] = rt
+        count += v > vt[k]
+    return count
+
+
+@njit(cache=True)
 def brunone_cavity_interiors(dvcm, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
                              p_uf, pt, pt_t):
     """One step of every pipe's interior points with Brunone's term and DVCM (``dvcm``) or
-    DGCM cavities, point after point: the gradient term at a point looks at the volume its
-    upstream neighbour has just taken. ``Qn`` holds the previous step's flows on entry."""
+    DGCM cavities. ``Qn`` holds the previous step's flows on entry.
+
+    Beside a cavity the gradient term is dropped, and a point's test looks at the volume
+    its upstream neighbour has just taken: point after point
+    (:func:`_brunone_cavity_points`). A pipe (of at most CHUNK points) that holds no
+    cavity, ends included, is first taken in one pass that vectorises
+    (:func:`_brunone_liquid_pass`); if a cavity forms in it, its inputs are restored from
+    copies and it is taken point by point, so the results are those of the point-by-point
+    loop either way."""
+    s_qn = np.empty(CHUNK)  # the step's inputs that the pass overwrites
+    s_quo = np.empty(CHUNK + 1)
+    s_vol = np.empty(CHUNK)
+    s_rate = np.empty(CHUNK)
+    qu = pt[CV_QU]
+    quo = pt[CV_QUO]
     for p in range(p_off.shape[0] - 1):
-        b = p_B[p]
-        bb = 1.0 / p_iB[p]
-        r = p_R[p]
-        rl = p_uf[p, 2]
-        kk = p_uf[p, 0]
-        for k in range(p_off[p] + 1, p_off[p + 1] - 1):
-            qa = Q[k - 1]
-            qo_d = Qn[k]
-            qb = pt[CV_QU, k + 1]
-            qo_u = pt[CV_QUO, k]
-            pt[CV_QUO, k] = pt[CV_QU, k]
-            cp = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
-            cm = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
-            # no gradient term at or beside a cavity: there Q_B - Q_A is largely the
-            # cavity's growth, not a velocity gradient of the liquid
-            dqx = 0.5 * (qb - qa)
-            if (pt[CV_VOL, k] > pt[CV_VT, k] or pt[CV_VOL, k - 1] > pt[CV_VT, k - 1]
-                    or pt[CV_VOL, k + 1] > pt[CV_VT, k + 1]):
-                dqx = 0.0
-            cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u)
-            cm += brunone_loss(kk, b, qa + qb, dqx, qo_d)
-            if dvcm:
-                hp, qu, qp, vol, rate = dvcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_VOL, k],
-                                                     pt[CV_RATE, k], psi, dt)
-            else:
-                hp, qu, qp, vol, rate = dgcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_C3, k],
-                                                     pt[CV_VOL, k], pt[CV_RATE, k], psi, dt)
-            pt[CV_QU, k] = qu
-            pt[CV_VOL, k] = vol
-            pt[CV_RATE, k] = rate
-            if vol > pt[CV_MAX, k]:
-                pt[CV_MAX, k] = vol
-            if vol > pt[CV_VT, k]:
-                pt_t[k] += 1
-            Hn[k] = hp
-            Qn[k] = qp
-            if hp > Hmax[k]:
-                Hmax[k] = hp
-            if hp < Hmin[k]:
-                Hmin[k] = hp
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        n = hi - lo
+        if n <= CHUNK and _held_count(pt[CV_VOL], pt[CV_VT], lo - 1, hi + 1) == 0:
+            _copy(Qn[lo:hi], s_qn)
+            _copy(quo[lo:hi + 1], s_quo)
+            if not dvcm:
+                _copy(pt[CV_VOL, lo:hi], s_vol)
+                _copy(pt[CV_RATE, lo:hi], s_rate)
+            _keep_old_flow(qu, quo, lo, hi)
+            if _brunone_liquid_pass(dvcm, p_uf[p, 0], p_B[p], 1.0 / p_iB[p], p_R[p],
+                                    p_uf[p, 2], psi, dt, lo, hi, H, Q, quo, s_quo, pt, Hn,
+                                    Qn) == 0:
+                if not dvcm:
+                    _gas_tally(lo, hi, pt[CV_VOL], pt[CV_MAX], pt[CV_VT], pt_t)
+                envelope(lo, hi, Hn, Hmax, Hmin)
+                continue
+            _copy(quo[lo:hi], qu[lo:hi])  # a cavity formed: the step's inputs again
+            _copy(s_quo[:n + 1], quo[lo:hi + 1])
+            _copy(s_qn[:n], Qn[lo:hi])
+            if not dvcm:
+                _copy(s_vol[:n], pt[CV_VOL, lo:hi])
+                _copy(s_rate[:n], pt[CV_RATE, lo:hi])
+        _brunone_cavity_points(dvcm, psi, dt, p, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
+                               Hmin, p_uf, pt, pt_t)
+
+
+@njit(cache=True)
+def _brunone_cavity_points(dvcm, psi, dt, p, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
+                           Hmin, p_uf, pt, pt_t):
+    """Pipe ``p``'s interior points with Brunone's term and DVCM (``dvcm``) or DGCM
+    cavities, point after point: the gradient term at a point looks at the volume its
+    upstream neighbour has just taken."""
+    b = p_B[p]
+    bb = 1.0 / p_iB[p]
+    r = p_R[p]
+    rl = p_uf[p, 2]
+    kk = p_uf[p, 0]
+    for k in range(p_off[p] + 1, p_off[p + 1] - 1):
+        qa = Q[k - 1]
+        qo_d = Qn[k]
+        qb = pt[CV_QU, k + 1]
+        qo_u = pt[CV_QUO, k]
+        pt[CV_QUO, k] = pt[CV_QU, k]
+        cp = H[k - 1] + b * qa - (r * abs(qa) + rl) * qa
+        cm = H[k + 1] - b * qb + (r * abs(qb) + rl) * qb
+        # no gradient term at or beside a cavity: there Q_B - Q_A is largely the
+        # cavity's growth, not a velocity gradient of the liquid
+        dqx = 0.5 * (qb - qa)
+        if (pt[CV_VOL, k] > pt[CV_VT, k] or pt[CV_VOL, k - 1] > pt[CV_VT, k - 1]
+                or pt[CV_VOL, k + 1] > pt[CV_VT, k + 1]):
+            dqx = 0.0
+        cp -= brunone_loss(kk, b, qa + qb, dqx, qo_u)
+        cm += brunone_loss(kk, b, qa + qb, dqx, qo_d)
+        if dvcm:
+            hp, qu, qp, vol, rate = dvcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_VOL, k],
+                                                 pt[CV_RATE, k], psi, dt)
+        else:
+            hp, qu, qp, vol, rate = dgcm_section(cp, cm, bb, pt[CV_HV, k], pt[CV_C3, k],
+                                                 pt[CV_VOL, k], pt[CV_RATE, k], psi, dt)
+        pt[CV_QU, k] = qu
+        pt[CV_VOL, k] = vol
+        pt[CV_RATE, k] = rate
+        if vol > pt[CV_MAX, k]:
+            pt[CV_MAX, k] = vol
+        if vol > pt[CV_VT, k]:
+            pt_t[k] += 1
+        Hn[k] = hp
+        Qn[k] = qp
+        if hp > Hmax[k]:
+            Hmax[k] = hp
+        if hp < Hmin[k]:
+            Hmin[k] = hp

@@ -151,6 +151,7 @@ def brunone_loss(k, b, q_sign, dq_segment, q_old):
 # ``w_g`` (pipes, J) each term's decay and gain (zero-padded past a pipe's own terms);
 # ``w_y`` (J+1, points) the terms y_j [m³/s] and their sum in the last row.
 CHUNK = 512  # points per chunk of the weighting terms' recursion (scratch in L1)
+MEMORYLESS = 1.0e-20  # a term's decay over a step at or below which it keeps no memory
 
 
 @njit(cache=True)
@@ -267,7 +268,10 @@ def weighting_terms_step(p_off, q_new, q_old, w_e, w_g, w_y):
     first term first, in the last row of ``w_y``: a chunk of points at a time, term by
     term. The points are indexed unsigned, straight into ``w_y`` (no slices): the term
     loops then vectorise with no per-call set-up, which dominates on pipes of a few
-    hundred points; a pipe's zero-padded terms are skipped (they stay zero)."""
+    hundred points. A pipe's zero-padded terms are skipped (they stay zero); a term whose
+    decay over a step is at most MEMORYLESS keeps no memory (e_j·y_j is below the
+    round-off of g_j·ΔQ): it adds g_j·ΔQ to the sum and its row is neither read nor
+    written, which spares the fastest few terms' memory traffic."""
     dq = np.empty(CHUNK)
     total = np.empty(CHUNK)
     last = w_y.shape[0] - 1
@@ -277,13 +281,16 @@ def weighting_terms_step(p_off, q_new, q_old, w_e, w_g, w_y):
         n_terms = decay.shape[0]
         while n_terms > 0 and decay[n_terms - 1] == 0.0 and gain[n_terms - 1] == 0.0:
             n_terms -= 1
+        n_memory = 0  # the terms with memory come first (decays fall with j)
+        while n_memory < n_terms and decay[n_memory] > MEMORYLESS:
+            n_memory += 1
         for c0 in range(p_off[p], p_off[p + 1], CHUNK):
             m = min(CHUNK, p_off[p + 1] - c0)
             for k in range(m):
                 i = np.uint64(c0 + k)
                 dq[k] = q_new[i] - q_old[i]
                 total[k] = 0.0
-            for j in range(n_terms):
+            for j in range(n_memory):
                 e = decay[j]
                 g = gain[j]
                 for k in range(m):
@@ -291,5 +298,9 @@ def weighting_terms_step(p_off, q_new, q_old, w_e, w_g, w_y):
                     v = e * w_y[j, i] + g * dq[k]
                     w_y[j, i] = v
                     total[k] += v
+            for j in range(n_memory, n_terms):
+                g = gain[j]
+                for k in range(m):
+                    total[k] += g * dq[k]
             for k in range(m):
                 w_y[last, np.uint64(c0 + k)] = total[k]
