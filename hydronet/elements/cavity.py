@@ -164,6 +164,42 @@ def dgcm_junction(cn, s, qd, ko, z, hv, c3, vol, rate, psi, dt, h_guess):
     return hv + y, vg, (vg - e) / pdt
 
 
+# ---------------------------------------------------------------- compiled node updates
+
+
+@njit(cache=True)
+def dvcm_volume(r_in, vol, rate, psi, dt):
+    """(∀ [m³], rate [m³/s]) of a DVCM cavity at a junction held at its vapour head after a
+    step: ``r_in`` [m³/s] the junction's net inflow there, ``vol``, ``rate`` the cavity's
+    of the last step. A volume that would not stay positive collapses: (0, 0)."""
+    new = vol + dt * (psi * (-r_in) + (1.0 - psi) * rate)
+    if new > 0.0:
+        return new, -r_in
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def dgcm_gas(y, c3, vol, rate, psi, dt):
+    """(∀_g [m³], rate [m³/s]) of a junction's free gas at partial gas head ``y`` = H - H_v
+    [m] (> 0) after a step: ∀_g = C3/y, its rate from ∀_g = ∀_old + dt(1-ψ)·rate_old +
+    ψ·dt·rate."""
+    e = vol + dt * (1.0 - psi) * rate
+    vg = c3 / y
+    return vg, (vg - e) / (psi * dt)
+
+
+@njit(cache=True)
+def node_tally(n_type, nv, nv_t):
+    """Largest cavity volume and steps at vapour of every node, after a step (``n_type``:
+    the nodes' kinds, for their count)."""
+    for i in range(n_type.shape[0]):
+        v = nv[i, NV_VOL]
+        if v > nv[i, NV_MAX]:
+            nv[i, NV_MAX] = v
+        if v > nv[i, NV_VT]:
+            nv_t[i] += 1
+
+
 # ---------------------------------------------------------------- compiled pipe updates
 #
 # The engine's cavity state (``transient.state.Models``): ``pt`` a row per quantity and a

@@ -1383,16 +1383,14 @@ def cavity_junctions(dt, nodes, models):
             if nv[i, NV_VOL] > 0.0 or nodes_H[i] < hv:
                 qo, _ = orifice(hv - nodes_z[i], nodes_ko[i])
                 r_in = nodes_Cn[i] - nodes_S[i] * hv - nodes_qd[i] - qo
-                new = nv[i, NV_VOL] + dt * (psi * (-r_in) + (1.0 - psi) * nv[i, NV_RATE])
+                new, rate = cavity.dvcm_volume(r_in, nv[i, NV_VOL], nv[i, NV_RATE], psi, dt)
                 if new > 0.0:
                     nodes_H[i] = hv
                     nodes_out[i] = nodes_qd[i] + qo
-                    nv[i, NV_VOL] = new
-                    nv[i, NV_RATE] = -r_in
                 else:
                     nodes_H[i] = max(nodes_H[i], hv)
-                    nv[i, NV_VOL] = 0.0
-                    nv[i, NV_RATE] = 0.0
+                nv[i, NV_VOL] = new
+                nv[i, NV_RATE] = rate
         else:
             h, vg, rate = dgcm_junction(nodes_Cn[i], nodes_S[i], nodes_qd[i], nodes_ko[i],
                                         nodes_z[i], hv, nv[i, NV_C3], nv[i, NV_VOL],
@@ -1437,10 +1435,10 @@ def cavity_cluster(c, dt, cl, nodes, devices, models, commit):
             continue
         hv = nv[g, NV_HV]
         if cmode == DGCM:
-            y = max(nodes_H[g] - hv, GAS_HEAD_FLOOR)
-            ee = nv[g, NV_VOL] + dt * (1.0 - psi) * nv[g, NV_RATE]
-            nv[g, NV_VOL] = nv[g, NV_C3] / y
-            nv[g, NV_RATE] = (nv[g, NV_VOL] - ee) / (psi * dt)
+            vg, rate = cavity.dgcm_gas(max(nodes_H[g] - hv, GAS_HEAD_FLOOR), nv[g, NV_C3],
+                                       nv[g, NV_VOL], nv[g, NV_RATE], psi, dt)
+            nv[g, NV_VOL] = vg
+            nv[g, NV_RATE] = rate
             continue
         if nv[g, NV_FIX] > 0.0:
             qo, _ = orifice(hv - nodes_z[g], nodes_ko[g])
@@ -1451,13 +1449,13 @@ def cavity_cluster(c, dt, cl, nodes, devices, models, commit):
                     r_in -= devices_Q[d]
                 if devices_nd[d] == g:
                     r_in += devices_Q[d]
-            new = nv[g, NV_VOL] + dt * (psi * (-r_in) + (1.0 - psi) * nv[g, NV_RATE])
+            new, rate = cavity.dvcm_volume(r_in, nv[g, NV_VOL], nv[g, NV_RATE], psi, dt)
             if new <= 0.0:
                 nv[g, NV_FIX] = 0.0
                 changed = True
             elif commit:
                 nv[g, NV_VOL] = new
-                nv[g, NV_RATE] = -r_in
+                nv[g, NV_RATE] = rate
         elif nodes_H[g] < hv:
             nv[g, NV_FIX] = 1.0
             changed = True
@@ -1467,15 +1465,7 @@ def cavity_cluster(c, dt, cl, nodes, devices, models, commit):
     return changed
 
 
-@njit(cache=True)
-def cavity_node_tally(n_type, nv, nv_t):
-    """Largest cavity volume and steps at vapour of every node, after a step."""
-    for i in range(n_type.shape[0]):
-        v = nv[i, NV_VOL]
-        if v > nv[i, NV_MAX]:
-            nv[i, NV_MAX] = v
-        if v > nv[i, NV_VT]:
-            nv_t[i] += 1
+cavity_node_tally = cavity.node_tally  # (the model's own bookkeeping, by node)
 
 
 # ---------------------------------------------------------------- surge devices
