@@ -392,6 +392,23 @@ def _gas_tally(lo, hi, vol, vol_max, vol_vapour, steps):
 
 
 @njit(cache=True)
+def _gas_tally_envelope(lo, hi, vol, vol_max, vol_vapour, steps, h, h_max, h_min):
+    """:func:`_gas_tally` and :func:`envelope` of points lo .. hi - 1 in one pass."""
+    v = vol[lo:hi]
+    top = vol_max[lo:hi]
+    vt = vol_vapour[lo:hi]
+    t = steps[lo:hi]
+    a = h[lo:hi]
+    up = h_max[lo:hi]
+    down = h_min[lo:hi]
+    for k in range(hi - lo):
+        top[k] = max(top[k], v[k])
+        t[k] += 1 if v[k] > vt[k] else 0
+        up[k] = max(up[k], a[k])
+        down[k] = min(down[k], a[k])
+
+
+@njit(cache=True)
 def dgcm_interiors(weighting, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin,
                    p_uf, w_a, w_b, pt, pt_t):
     """One step of every pipe's interior points with DGCM free gas (quasi-steady or, with
@@ -412,8 +429,8 @@ def dgcm_interiors(weighting, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax
             c1 = min(c0 + CHUNK, hi)
             _dgcm_pass(b, bb, r, rl, gain, weighting, psi, dt, c0, c1, H, Q, quo, w_a, w_b,
                        pt[CV_HV], pt[CV_C3], pt[CV_VOL], pt[CV_RATE], Hn, Qn, qu)
-            _gas_tally(c0, c1, pt[CV_VOL], pt[CV_MAX], pt[CV_VT], pt_t)
-            envelope(c0, c1, Hn, Hmax, Hmin)
+            _gas_tally_envelope(c0, c1, pt[CV_VOL], pt[CV_MAX], pt[CV_VT], pt_t, Hn, Hmax,
+                                Hmin)
 
 
 @njit(cache=True)
