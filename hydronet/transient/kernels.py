@@ -22,8 +22,9 @@ its commit. A dynamic device (a pilot-operated valve) has its internal state adv
 the step, then is an orifice of the resulting resistance plus the side flows of its
 control circuit; the two are iterated to the step's end heads (``recouple_dynamic``).
 Surge devices at nodes (``dispatch.surge_flow``) take a flow out of their junction within
-the node solve. Unsteady friction and cavity models run in separate kernels (end of this
-module).
+the node solve. Unsteady friction and cavity models have their compiled updates in their
+element modules (``elements.unsteady_friction``, ``elements.cavity``, codes from
+``elements.registry``); the end of this module chooses and calls them.
 Compiled copies are cached per user, keyed on the sources of ``hydronet/elements`` and
 ``hydronet/transient`` (``hydronet.compile_cache``): an edit there recompiles on next run.
 Return codes: 0 ok, 1 non-finite or runaway head at a node, 2 Newton failed in a cluster,
