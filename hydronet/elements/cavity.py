@@ -165,6 +165,15 @@ def dgcm_junction(cn, s, qd, ko, z, hv, c3, vol, rate, psi, dt, h_guess):
 
 
 # ---------------------------------------------------------------- compiled node updates
+#
+# The engine's cavity state (``transient.state.Models``): ``pt`` a row per quantity and a
+# column per point, ``nv`` a row per node and a column per quantity, in these slots:
+CV_HV, CV_C3, CV_QU, CV_VOL, CV_RATE, CV_MAX, CV_VT, CV_QUO = 0, 1, 2, 3, 4, 5, 6, 7
+#   vapour head [m], C3 [m⁴], upstream-side flow Q_u [m³/s], volume [m³], its growth rate
+#   [m³/s], largest volume [m³], volume counted as "at vapour" [m³], Q_u of the last step
+NV_HV, NV_C3, NV_VOL, NV_RATE, NV_MAX, NV_FIX, NV_VT = 0, 1, 2, 3, 4, 5, 6
+#   the same by node, and NV_FIX: 1 while a DVCM junction in a device cluster is pinned at
+#   its vapour head
 
 
 @njit(cache=True)
@@ -202,15 +211,6 @@ def node_tally(n_type, nv, nv_t):
 
 # ---------------------------------------------------------------- compiled pipe updates
 #
-# The engine's cavity state (``transient.state.Models``): ``pt`` a row per quantity and a
-# column per point, ``nv`` a row per node and a column per quantity, in these slots:
-CV_HV, CV_C3, CV_QU, CV_VOL, CV_RATE, CV_MAX, CV_VT, CV_QUO = 0, 1, 2, 3, 4, 5, 6, 7
-#   vapour head [m], C3 [m⁴], upstream-side flow Q_u [m³/s], volume [m³], its growth rate
-#   [m³/s], largest volume [m³], volume counted as "at vapour" [m³], Q_u of the last step
-NV_HV, NV_C3, NV_VOL, NV_RATE, NV_MAX, NV_FIX, NV_VT = 0, 1, 2, 3, 4, 5, 6
-#   the same by node, and NV_FIX: 1 while a DVCM junction in a device cluster is pinned at
-#   its vapour head
-#
 # The interior kernels below take a pipe's points in one or a few passes whose loops
 # compile to SIMD code: each pass streams a few arrays (a loop that writes many arrays at
 # once is left scalar by LLVM, which cannot prove them apart) and selects instead of
@@ -244,9 +244,9 @@ def _keep_old_flow(qu, quo, lo, hi):
 def _liquid_pass(b, ib, r, rl, gain, weighting, lo, hi, H, Q, quo, w_a, w_b, hv, vol, Hn,
                  Qn, qu):
     """Every point of lo .. hi - 1 as liquid (H = (CP + CM)/2, Q = Q_u = (CP - CM)/(2B),
-    ``ib`` = 1/B as :func:`dvcm_section` takes it);
-    returns how many are cavitating (a DVCM cavity held, or the liquid head below vapour),
-    to be taken again by :func:`_dvcm_points`."""
+    ``ib`` = 1/B as :func:`dvcm_section` takes it); returns how many are cavitating (a
+    DVCM cavity held, or the liquid head below vapour), to be taken again by
+    :func:`_dvcm_points`."""
     n = hi - lo
     ha = H[lo - 1:hi - 1]
     hb = H[lo + 1:hi + 1]
