@@ -188,12 +188,13 @@ def end_losses(fmode, p, p_uf, b, k0, kn, Qa, Qo, w_start, w_end, held_start, he
     return u_start, brunone_loss(p_uf[p, 0], b, Qa[kn - 1], dqx, Qo[kn])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf):
     """One step of every pipe's interior points with Brunone's term, no cavities (the same
     on both characteristics, centred on the new point; see :func:`brunone_loss`). ``Qn``
     holds the previous step's flows on entry, the new ones on return. The neighbours as
-    shifted slices: the loop vectorises."""
+    shifted slices, and numpy's division semantics (no zero-divisor check in the loop,
+    B' > 0): the loop vectorises."""
     for p in range(p_off.shape[0] - 1):
         b = p_B[p]
         bb = 1.0 / p_iB[p]
@@ -225,7 +226,7 @@ def brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf):
             h_min[k] = min(h_min[k], hp)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def weighting_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y):
     """One step of every pipe's interior points with a weighting model's U at the
     characteristics' feet (c·Σy_j of the foot's point), no cavities."""
