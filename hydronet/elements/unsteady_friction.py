@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 from hydronet.elements.pipe import KINEMATIC_VISCOSITY, LAMINAR_REYNOLDS, vardy_brown_decay
+from hydronet.elements.registry import BRUNONE, WEIGHTING
 from hydronet.units import G
 
 MODELS = ("brunone", "zielke", "vardy-brown")
@@ -141,3 +142,166 @@ def brunone_loss(k, b, q_sign, dq_segment, q_old):
     if q_sign < 0.0:
         dqx = -dqx
     return k * b * (dqx - 0.5 * q_old)
+
+
+# ---------------------------------------------------------------- compiled pipe updates
+#
+# The engine's rows (``transient.state.Models``): ``p_uf`` (pipes, 3) Brunone's k, the
+# weighting gain c [s/m²], the laminar steady resistance per segment [s/m²]; ``w_e``,
+# ``w_g`` (pipes, J) each term's decay and gain (zero-padded past a pipe's own terms);
+# ``w_y`` (J+1, points) the terms y_j [m³/s] and their sum in the last row.
+CHUNK = 512  # points per chunk of the weighting terms' recursion (scratch in L1)
+MEMORYLESS = 1.0e-20  # a term's decay over a step at or below which it keeps no memory
+
+
+@njit(cache=True)
+def liquid_interiors(fmode, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y):
+    """One step of every pipe's interior points with friction model ``fmode``
+    (``elements.registry``: BRUNONE or WEIGHTING), no cavities."""
+    if fmode == BRUNONE:
+        brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf)
+    else:
+        weighting_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y)
+
+
+@njit(cache=True, inline="always")
+def end_losses(fmode, p, p_uf, b, k0, kn, Qa, Qo, w_start, w_end, held_start, held_end):
+    """(U at a pipe's first point, U at its last) [m] of friction model ``fmode``, added to
+    its C- at the start and taken from its C+ at the end (0 if quasi-steady).
+
+    Weighting: c·Σy_j one segment in (``w_start``, ``w_end``: those sums). Brunone: the
+    gradient taken at the previous step's flows ``Qo`` one segment in, none where the end
+    node holds a cavity (``held_start``, ``held_end``)."""
+    if fmode == WEIGHTING:
+        return p_uf[p, 1] * w_start, p_uf[p, 1] * w_end
+    if fmode != BRUNONE:
+        return 0.0, 0.0
+    j = min(k0 + 2, kn)
+    dqx = (Qo[j] - Qo[k0]) / (j - k0)
+    if held_start:
+        dqx = 0.0  # the node holds a cavity (see cavity.brunone_cavity_interiors)
+    u_start = brunone_loss(p_uf[p, 0], b, Qa[k0 + 1], dqx, Qo[k0])
+    j = max(kn - 2, k0)
+    dqx = (Qo[kn] - Qo[j]) / (kn - j)
+    if held_end:
+        dqx = 0.0
+    return u_start, brunone_loss(p_uf[p, 0], b, Qa[kn - 1], dqx, Qo[kn])
+
+
+@njit(cache=True, error_model="numpy")
+def brunone_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf):
+    """One step of every pipe's interior points with Brunone's term, no cavities (the same
+    on both characteristics, centred on the new point; see :func:`brunone_loss`). ``Qn``
+    holds the previous step's flows on entry, the new ones on return. The neighbours as
+    shifted slices, and numpy's division semantics (no zero-divisor check in the loop,
+    B' > 0): the loop vectorises."""
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        kk = p_uf[p, 0]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        ha_s = H[lo - 1:hi - 1]
+        hb_s = H[lo + 1:hi + 1]
+        qa_s = Q[lo - 1:hi - 1]
+        qb_s = Q[lo + 1:hi + 1]
+        q_io = Qn[lo:hi]
+        h_out = Hn[lo:hi]
+        h_max = Hmax[lo:hi]
+        h_min = Hmin[lo:hi]
+        for k in range(hi - lo):
+            qa = qa_s[k]
+            qb = qb_s[k]
+            cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
+            cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
+            w = brunone_loss(kk, b, qa + qb, 0.5 * (qb - qa), q_io[k])
+            cp -= w
+            cm += w
+            hp = 0.5 * (cp + cm)
+            q_io[k] = 0.5 * (cp - cm) / bb
+            h_out[k] = hp
+            h_max[k] = max(h_max[k], hp)
+            h_min[k] = min(h_min[k], hp)
+
+
+@njit(cache=True, error_model="numpy")
+def weighting_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin, p_uf, w_y):
+    """One step of every pipe's interior points with a weighting model's U at the
+    characteristics' feet (c·Σy_j of the foot's point), no cavities."""
+    last = w_y.shape[0] - 1
+    for p in range(p_off.shape[0] - 1):
+        b = p_B[p]
+        bb = 1.0 / p_iB[p]
+        r = p_R[p]
+        rl = p_uf[p, 2]
+        gain = p_uf[p, 1]
+        lo = p_off[p] + 1
+        hi = p_off[p + 1] - 1
+        ha_s = H[lo - 1:hi - 1]
+        hb_s = H[lo + 1:hi + 1]
+        qa_s = Q[lo - 1:hi - 1]
+        qb_s = Q[lo + 1:hi + 1]
+        ya_s = w_y[last, lo - 1:hi - 1]
+        yb_s = w_y[last, lo + 1:hi + 1]
+        q_out = Qn[lo:hi]
+        h_out = Hn[lo:hi]
+        h_max = Hmax[lo:hi]
+        h_min = Hmin[lo:hi]
+        for k in range(hi - lo):
+            qa = qa_s[k]
+            qb = qb_s[k]
+            cp = ha_s[k] + b * qa - (r * abs(qa) + rl) * qa
+            cm = hb_s[k] - b * qb + (r * abs(qb) + rl) * qb
+            cp -= gain * ya_s[k]
+            cm += gain * yb_s[k]
+            hp = 0.5 * (cp + cm)
+            q_out[k] = 0.5 * (cp - cm) / bb
+            h_out[k] = hp
+            h_max[k] = max(h_max[k], hp)
+            h_min[k] = min(h_min[k], hp)
+
+
+@njit(cache=True)
+def weighting_terms_step(p_off, q_new, q_old, w_e, w_g, w_y):
+    """y_j <- e_j·y_j + g_j·ΔQ at every point (ΔQ = q_new - q_old [m³/s]) and their sum,
+    first term first, in the last row of ``w_y``: a chunk of points at a time, term by
+    term. The points are indexed unsigned, straight into ``w_y`` (no slices): the term
+    loops then vectorise with no per-call set-up, which dominates on pipes of a few
+    hundred points. A pipe's zero-padded terms are skipped (they stay zero); a term whose
+    decay over a step is at most MEMORYLESS keeps no memory (e_j·y_j is below the
+    round-off of g_j·ΔQ): it adds g_j·ΔQ to the sum and its row is neither read nor
+    written, which spares the fastest few terms' memory traffic."""
+    dq = np.empty(CHUNK)
+    total = np.empty(CHUNK)
+    last = w_y.shape[0] - 1
+    for p in range(p_off.shape[0] - 1):
+        decay = w_e[p]
+        gain = w_g[p]
+        n_terms = decay.shape[0]
+        while n_terms > 0 and decay[n_terms - 1] == 0.0 and gain[n_terms - 1] == 0.0:
+            n_terms -= 1
+        n_memory = 0  # the terms with memory come first (decays fall with j)
+        while n_memory < n_terms and decay[n_memory] > MEMORYLESS:
+            n_memory += 1
+        for c0 in range(p_off[p], p_off[p + 1], CHUNK):
+            m = min(CHUNK, p_off[p + 1] - c0)
+            for k in range(m):
+                i = np.uint64(c0 + k)
+                dq[k] = q_new[i] - q_old[i]
+                total[k] = 0.0
+            for j in range(n_memory):
+                e = decay[j]
+                g = gain[j]
+                for k in range(m):
+                    i = np.uint64(c0 + k)
+                    v = e * w_y[j, i] + g * dq[k]
+                    w_y[j, i] = v
+                    total[k] += v
+            for j in range(n_memory, n_terms):
+                g = gain[j]
+                for k in range(m):
+                    total[k] += g * dq[k]
+            for k in range(m):
+                w_y[last, np.uint64(c0 + k)] = total[k]
