@@ -424,13 +424,10 @@ def _tank_admits(net: Network, nidx: dict, n_nodes: int) -> np.ndarray:
 
 
 def _families(arrays: dict) -> dict:
-    """The engine's tables (``transient.state``) from assemble's working arrays; every
-    array C-contiguous (the compiled kernels are specialised on contiguous arrays)."""
-    def ready(v):
-        return np.ascontiguousarray(v) if isinstance(v, np.ndarray) else v
-
-    return {family: _FAMILY_TYPES[family](**{f: ready(arrays[k]) for f, k in keys.items()})
-            for family, keys in _FAMILY_KEYS.items()}
+    """The engine's tables (``transient.state``) from assemble's working arrays, each of
+    its one type (``state.fixed``: the compiled kernels are specialised on the types)."""
+    return {family: engine_state.fixed(_FAMILY_TYPES[family](
+        **{f: arrays[k] for f, k in keys.items()})) for family, keys in _FAMILY_KEYS.items()}
 
 
 
@@ -564,10 +561,10 @@ def surge_devices(net: Network, model: Model, devices: list, dt: float
         if model.models.mode[1] != K.NO_CAVITY:
             model.models.nv[i, :] = 0.0
             model.models.nv[i, K.NV_HV] = -np.inf
-    return engine_state.SurgeDevices(
+    return engine_state.fixed(engine_state.SurgeDevices(
         at_node=at_node, kind=np.array(kinds, np.int64), node=np.array(where_at, np.int64),
         par=np.array(pars, dtype=float).reshape(-1, sd_law.N_PAR),
-        st=np.array(states, dtype=float).reshape(-1, sd_law.N_STATE))
+        st=np.array(states, dtype=float).reshape(-1, sd_law.N_STATE)))
 
 
 def _pipe_end_elevations(z: np.ndarray, reservoir: np.ndarray, start: np.ndarray,

@@ -863,13 +863,15 @@ class Transient:
                                     self._valve_time, frozenset(
                                         p for p in self.net.pumps.index
                                         if len(self.net.pumps.at[p, "curve"]) > 0))
-        engine = engine_state.Engine(
+        engine = engine_state.engine(  # every family of its one type (state.fixed)
             pipes=model.pipes, points=model.points, nodes=model.nodes,
             envelopes=model.envelopes, devices=model.devices, pilots=model.pilots,
             clusters=model.clusters, schedules=builder.packed(), models=model.models,
             surge=model.surge, recorder=rec.recorder, watch=self._watch_state(model),
             triggers=firing.triggers)
-        rec.watch = engine.watch
+        # the tables the run reads back and the controls arm are the engine's own
+        model.surge, rec.recorder, rec.watch = engine.surge, engine.recorder, engine.watch
+        firing.triggers = engine.triggers
         err = np.zeros(3, np.int64)
         K.advance(0, 0, self.dt, engine, err)  # compiles (or loads the cache) outside
         #                                       the timed run phase

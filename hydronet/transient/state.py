@@ -25,7 +25,7 @@ admits air: its head is held at ``h_lo`` and ``Nodes.air`` tracks the air let in
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -294,3 +294,90 @@ def no_surge_devices(n_nodes: int, n_par: int, n_state: int) -> SurgeDevices:
     return SurgeDevices(at_node=np.full(n_nodes, -1, np.int64), kind=np.zeros(0, np.int64),
                         node=np.zeros(0, np.int64), par=np.zeros((0, n_par)),
                         st=np.zeros((0, n_state)))
+
+
+# ---------------------------------------------------------------- one type per field
+# numba compiles ``kernels.advance`` anew (a minute or more of CPU: everything is inlined
+# into it) for every distinct type of its Engine; a field's dtype, layout, number of
+# dimensions and writeability are all part of that type. The engine's tables are therefore
+# built through :func:`fixed`, which gives every field one type whatever built it: int64
+# for the fields below, float64 for the others, C-contiguous and writeable.
+INTEGER_FIELDS: dict[str, frozenset[str]] = {
+    "Pipes": frozenset({"off", "nu", "nd"}),
+    "Nodes": frozenset({"type", "qd_sched", "ko_sched", "Hres_sched", "lim", "n_top",
+                        "n_bottom", "admit", "cluster"}),
+    "Envelopes": frozenset({"step_max", "step_min"}),
+    "Devices": frozenset({"type", "nu", "nd", "lu", "ld", "tau_sched", "cv", "cvs",
+                          "speed_sched", "tripped", "tab", "pilot"}),
+    "Clusters": frozenset({"noff", "nodes", "doff", "devs"}),
+    "Models": frozenset({"mode", "pt_t", "nv_t"}),
+    "SurgeDevices": frozenset({"at_node", "kind", "node"}),
+    "Recorder": frozenset({"nodes", "pipes", "devs"}),
+    "Watch": frozenset({"every", "active", "beyond", "first", "step_max", "step_min"}),
+    "Triggers": frozenset({"kind", "node", "armed"}),
+    "Schedules": frozenset({"off"}),
+}
+SCALAR_FIELDS: dict[str, dict[str, type]] = {  # fields that are numbers, not arrays
+    "Clusters": {"size": int},
+    "Models": {"vapour_gauge_head": float},
+    "Recorder": {"every": int},
+}
+DIMENSIONS: dict[str, dict[str, int]] = {  # arrays of more than one dimension
+    "Pilots": {"par": 2, "z": 2, "side": 2},
+    "Models": {"uf": 2, "w_e": 2, "w_g": 2, "w_y": 2, "w_yu": 2, "pt": 2, "nv": 2},
+    "SurgeDevices": {"par": 2, "st": 2},
+    "Recorder": {"H": 2, "out": 2, "Qs": 2, "Qe": 2, "Qd": 2, "A": 2, "pilot": 3, "cav": 2,
+                 "sd": 3},
+    "Watch": {"limit": 2, "beyond": 2, "first": 2},
+}
+FAMILIES = (Pipes, Points, Nodes, Envelopes, Devices, Pilots, Clusters, Schedules, Models,
+            SurgeDevices, Recorder, Watch, Triggers)
+Family = TypeVar("Family", Pipes, Points, Nodes, Envelopes, Devices, Pilots, Clusters,
+                 Schedules, Models, SurgeDevices, Recorder, Watch, Triggers)
+
+
+def fixed(family: Family) -> Family:
+    """``family`` with every field of its one type: arrays int64 (:data:`INTEGER_FIELDS`)
+    or float64, C-contiguous, writeable, of the number of dimensions of
+    :data:`DIMENSIONS` (1 if not listed); numbers int or float (:data:`SCALAR_FIELDS`).
+    An array already so is kept as it is (the same object: no copy), so the tables the
+    run's Model holds stay the ones the kernels write into. Raises TypeError naming the
+    field if an array has another number of dimensions, or an integer field holds floats
+    (a bug where it was built)."""
+    name = type(family).__name__
+    integers = INTEGER_FIELDS.get(name, frozenset())
+    scalars = SCALAR_FIELDS.get(name, {})
+    dims = DIMENSIONS.get(name, {})
+    values = {}
+    for field, value in zip(family._fields, family, strict=True):
+        if field in scalars:
+            values[field] = scalars[field](value)
+            continue
+        if field in integers and np.asarray(value).dtype.kind not in "biu":
+            raise TypeError(f"{name}.{field}: {np.asarray(value).dtype} array, expected "
+                            f"integers")
+        array = np.require(value, np.int64 if field in integers else np.float64, ["C", "W"])
+        if array.ndim != dims.get(field, 1):
+            raise TypeError(f"{name}.{field}: {array.ndim}-D array, expected "
+                            f"{dims.get(field, 1)}-D")
+        values[field] = array
+    return type(family)(**values)
+
+
+def engine(**families) -> Engine:
+    """The :class:`Engine` of the given families (keyword per field), each :func:`fixed`:
+    every run of every network hands the compiled kernels the same types."""
+    return Engine(**{name: fixed(family) for name, family in families.items()})
+
+
+def _check_field_tables() -> None:
+    """The tables above name only fields that exist (checked at import)."""
+    by_name = {f.__name__: f for f in FAMILIES}
+    for table in (INTEGER_FIELDS, SCALAR_FIELDS, DIMENSIONS):
+        for name, fields in table.items():
+            unknown = set(fields) - set(by_name[name]._fields)
+            if unknown:
+                raise AssertionError(f"transient.state: {name} has no field {sorted(unknown)}")
+
+
+_check_field_tables()
