@@ -54,6 +54,32 @@ def split_rig(folder: Path) -> Path:
     return folder / "split.inp"
 
 
+def pytest_configure(config):
+    """Run with pytest-xdist workers (``-n N``), compile the transient kernels once, here
+    in the controller before the workers start, so that every worker loads them from
+    numba's cache instead of each compiling its own copy (``kernels.advance`` takes a
+    minute or more of CPU from cold; ``tests/test_engine_types.py`` proves that every run
+    hands it one type, so this one compile serves them all). Loads the cache in a few
+    seconds when it is warm; nothing without workers."""
+    if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
+        return
+    import tempfile
+    import warnings
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = write_inp(Path(folder), "warm", """
+[JUNCTIONS]
+J1  0  5
+[RESERVOIRS]
+R1  100
+[PIPES]
+P1  R1  J1  100  300  0.05  0  Open
+""")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            hydronet.Transient(hydronet.load(path), dt=0.01, duration=0.05).run()
+
+
 def bundled(name: str) -> Path:
     """Path of a network shipped with hydronet."""
     return Path(str(importlib.resources.files("hydronet.networks") / name))
