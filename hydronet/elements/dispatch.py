@@ -16,6 +16,7 @@ from hydronet.elements import (
     air_vessel,
     pump,
     relief_valve,
+    rigid_column,
     surge_anticipator,
     surge_tank,
     turbine,
@@ -29,6 +30,7 @@ from hydronet.elements.registry import (
     PILOT,
     PUMP,
     RELIEF_VALVE,
+    RIGID,
     SURGE_ANTICIPATOR,
     SURGE_TANK,
     TURBINE,
@@ -108,6 +110,10 @@ def rows(d, dt, q, alpha, hu_now, hd_now, hu_given, hd_given, devices):
     devices_tripped = devices.tripped
     devices_type = devices.type
     closed = devices_cv[d] == 1 and devices_cvs[d] == 0
+    if devices_type[d] == RIGID:  # a lumped pipe: k its friction, inert its inertance
+        f, fu, fd, fq = rigid_column.flow_row(q, devices.q_prev[d], hu_now, hd_now,
+                                              devices_k[d], devices.inert[d], dt)
+        return True, f, fu, fd, fq, 0.0, alpha - devices_alpha[d], 0.0, 1.0, 0.0, 0.0
     if devices_type[d] == TURBINE:
         f, fu, fd, fq, fa, g, gq, ga, gu, gd = turbine.rows(
             q, alpha, hu_now, hd_now, devices_tau[d], devices_tripped[d] == 1,
@@ -155,7 +161,8 @@ def reopen(d, devices):
 @njit(cache=True, inline="always")
 def commit(d, devices, heads):
     """Device ``d``'s state after the step (``heads``: the engine nodes' heads [m]): a
-    tripped pump's torque at its new speed, a turbine's at its new speed and head."""
+    tripped pump's torque at its new speed, a turbine's at its new speed and head, a
+    rigid column's flow as the next step's start."""
     devices_Q = devices.Q
     devices_QR = devices.QR
     devices_alpha = devices.alpha
@@ -167,6 +174,8 @@ def commit(d, devices, heads):
     if devices_type[d] == PUMP and devices_tripped[d] == 1:
         devices_beta[d] = pump.pump_torque(devices_alpha[d], devices_Q[d] / devices_QR[d],
                                            devices_suter_wb, devices_tab[d])[0]
+    elif devices_type[d] == RIGID:
+        devices.q_prev[d] = devices_Q[d]
     elif devices_type[d] == TURBINE:
         devices_beta[d] = turbine.torque(devices_alpha[d], heads[devices.nu[d]],
                                          heads[devices.nd[d]], devices.tau[d],

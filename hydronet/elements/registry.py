@@ -16,6 +16,7 @@ from hydronet.elements import (
     pilot_valve,
     pump,
     relief_valve,
+    rigid_column,
     surge_anticipator,
     surge_tank,
     turbine,
@@ -23,13 +24,14 @@ from hydronet.elements import (
 )
 
 # ---- two-port devices: code -> (name, module holding its law)
-VALVE, PUMP, CHECK, PILOT, TURBINE = 0, 1, 2, 3, 4
+VALVE, PUMP, CHECK, PILOT, TURBINE, RIGID = 0, 1, 2, 3, 4, 5
 DEVICE_KINDS: dict[int, tuple[str, ModuleType]] = {
     VALVE: ("valve", valve),  # every EPANET valve held at an opening τ(t) (valve_family cards)
     PUMP: ("pump", pump),  # Suter four-quadrant pump with its inertia and check valve
     CHECK: ("check", valve),  # check valve: a valve law that shuts on reverse flow
     PILOT: ("pilot", pilot_valve),  # pilot-operated control valve with internal dynamics
     TURBINE: ("turbine", turbine),  # Francis turbine: hill chart by gate, inertia, rejection
+    RIGID: ("rigid_column", rigid_column),  # a short pipe lumped: inertance and friction
 }
 DYNAMIC = frozenset({PILOT})  # kinds with internal state advanced inside the step
 

@@ -35,15 +35,17 @@ from hydronet.elements import pilot_valve as pilot_law
 from hydronet.elements import pipe as pipe_law
 from hydronet.elements import pump as pump_law
 from hydronet.elements import registry, valve_family
+from hydronet.elements import rigid_column as rigid_law
 from hydronet.elements import surge_devices as sd_law
 from hydronet.elements import turbine as turbine_law
 from hydronet.elements import unsteady_friction as uf_law
 from hydronet.elements import valve as valve_law
 from hydronet.elements.junction import CUT_OFF_FLOW
-from hydronet.elements.registry import CHECK, PILOT, PUMP, TURBINE, VALVE
+from hydronet.elements.registry import CHECK, PILOT, PUMP, RIGID, TURBINE, VALVE
 from hydronet.errors import InputError, ModelError
 from hydronet.network.model import Network
 from hydronet.steady import SteadyState
+from hydronet.transient import grid as grid_law
 from hydronet.transient import kernels as K
 from hydronet.transient import state as engine_state
 from hydronet.transient.grid import Grid
@@ -85,7 +87,9 @@ class Model:
     surge: engine_state.SurgeDevices | None = None  # set by the run (``surge_devices``)
     node_index: dict[str, int] = field(default_factory=dict)
     device_index: dict[str, int] = field(default_factory=dict)
-    pipe_index: dict[str, int] = field(default_factory=dict)
+    pipe_index: dict[str, int] = field(default_factory=dict)  # pipes on the grid
+    lumped_pipes: list[str] = field(default_factory=list)  # pipes lumped as rigid columns
+    #                        (devices of the pipe's own id, elements.rigid_column)
 
 
 def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "fixed",
@@ -145,8 +149,12 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     p_nd[is_inline] = inline_node
     pipe_nodes = {pid: (node_ids[u], node_ids[v])
                   for pid, u, v in zip(open_pipes, p_nu, p_nd, strict=True)}
+    lumped = np.zeros(npipe, bool) if grid.lumped is None else \
+        grid.lumped.reindex(open_pipes).to_numpy(dtype=bool)
+    grid_law.check_pipes(open_table["length"], open_table["wave_speed"],
+                         open_table["diameter"])
     seg = grid.segments.reindex(open_pipes).to_numpy()
-    p_off = np.concatenate([[0], np.cumsum(seg + 1)]).astype(np.int64)
+    seg = np.where(lumped, 1, seg)  # a lumped pipe's R is its whole length's
     d = open_table["diameter"].to_numpy(dtype=float)
     area = math.pi * d * d / 4.0
     p_B = pipe_law.characteristic_impedance(grid.wave_speed.reindex(open_pipes).to_numpy(), d)
@@ -169,9 +177,16 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         reference_friction[open_pipes[i]] = f
     if friction == "none":
         p_R[:] = 0.0
+    # the pipes on the grid (``on``) and the lumped ones, rigid columns among the devices
+    on = ~lumped
+    moc_pipes = [p for p, k in zip(open_pipes, on, strict=True) if k] if lumped.any() \
+        else open_pipes
+    e_nu, e_nd, e_B, e_R, e_q = (v[on] for v in (p_nu, p_nd, p_B, p_R, q_pipe))
+    e_seg = seg[on]
+    p_off = np.concatenate([[0], np.cumsum(e_seg + 1)]).astype(np.int64)
     pipe_of, along = _points_of(p_off)
-    H0 = hs[pipe_of] + (he - hs)[pipe_of] * along / seg[pipe_of]
-    Q0 = q_pipe[pipe_of]
+    H0 = hs[on][pipe_of] + (he - hs)[on][pipe_of] * along / e_seg[pipe_of]
+    Q0 = e_q[pipe_of]
 
     # ---- nodes
     n_type = np.full(n_nodes, K.JUNCTION, np.int64)
@@ -197,8 +212,14 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     n_z[inline_node] = n_z[end_i[is_inline]]
     n_H[inline_node] = n_H[end_i[is_inline]]
     n_S = np.zeros(n_nodes)
-    np.add.at(n_S, p_nu, 1.0 / p_B)
-    np.add.at(n_S, p_nd, 1.0 / p_B)
+    np.add.at(n_S, e_nu, 1.0 / e_B)
+    np.add.at(n_S, e_nd, 1.0 / e_B)
+    n_cap = np.zeros(n_nodes)  # the lumped pipes' compliance, half at each end
+    wave_speed = open_table["wave_speed"].to_numpy(dtype=float)
+    for i in np.flatnonzero(lumped):
+        half = 0.5 * rigid_law.compliance(float(length[i]), float(d[i]), float(wave_speed[i]))
+        n_cap[p_nu[i]] += half
+        n_cap[p_nd[i]] += half
 
     # ---- devices: valves, pumps, check valves of CV pipes
     dev = _Devices()
@@ -283,9 +304,14 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
                 cv=1, cvs=1 if q_pipe[i] > 0.0 else 0, kfull=k_full, koff=-k_full, k=0.0,
                 ctime=card.params["closing_time_s"] if card is not None else 0.0)
 
+    for i in np.flatnonzero(lumped):  # rigid columns: the pipe's own id, its flow and R
+        dev.add(open_pipes[i], open_pipes[i], RIGID, int(p_nu[i]), int(p_nd[i]),
+                q=float(q_pipe[i]), k=float(p_R[i]),
+                inert=rigid_law.inertance(float(length[i]), float(d[i])))
+
     # ---- demands: close the steady continuity exactly
     inflow = np.zeros(n_nodes)  # summed in link order, each link's start then its end
-    _add_at_ends(inflow, p_nu, p_nd, -q_pipe, q_pipe)
+    _add_at_ends(inflow, e_nu, e_nd, -e_q, e_q)
     d_flow = np.array(dev.q, dtype=float)
     _add_at_ends(inflow, np.array(dev.nu, np.int64), np.array(dev.nd, np.int64), -d_flow,
                  d_flow)
@@ -320,9 +346,12 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     clusters = _clusters(n_nodes, dev)
     c_noff, c_nodes, c_doff, c_devs, n_cluster, d_lu, d_ld, c_size = clusters
     nd = len(dev.ids)
+    tank_nodes = n_type == K.TANK  # a tank's share of compliance joins its plan area
+    n_area[tank_nodes] += n_cap[tank_nodes]
+    n_cap[tank_nodes | (n_type == K.RESERVOIR)] = 0.0
     arrays = dict(
-        p_off=p_off, p_B=p_B, p_iB=1.0 / p_B, p_R=p_R, p_nu=p_nu, p_nd=p_nd,
-        p_CM=np.zeros(npipe), p_CP=np.zeros(npipe),
+        p_off=p_off, p_B=e_B, p_iB=1.0 / e_B, p_R=e_R, p_nu=e_nu, p_nd=e_nd,
+        p_CM=np.zeros(len(moc_pipes)), p_CP=np.zeros(len(moc_pipes)),
         H=H0, Q=Q0, Hn=H0.copy(), Qn=Q0.copy(), Hmax=H0.copy(), Hmin=H0.copy(),
         n_type=n_type, n_S=n_S, n_z=n_z, n_qd=n_qd, n_qd_s=np.full(n_nodes, -1, np.int64),
         n_ko=n_ko0.copy(), n_ko0=n_ko0, n_ko_s=np.full(n_nodes, -1, np.int64),
@@ -355,12 +384,14 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         pilot_side=np.array(dev.pilot_side).reshape(-1, 2), n_qx=np.zeros(n_nodes),
         d_tau=np.array(dev.tau0, dtype=float),
         chart=np.concatenate(dev.charts) if dev.charts else np.zeros(2),
+        d_inert=np.array(dev.inert, dtype=float), d_qprev=np.array(dev.q, dtype=float),
+        n_cap=n_cap,
     )
     arrays["c_size"] = int(c_size)
-    arrays.update(_extended_arrays(net, grid, open_pipes, flows, arrays, friction, cavitation,
+    arrays.update(_extended_arrays(net, grid, moc_pipes, flows, arrays, friction, cavitation,
                                    temperature, gas_fraction, psi, duration))
     families = _families(arrays)
-    model = Model(node_ids=node_ids, pipe_ids=open_pipes, device_ids=dev.ids,
+    model = Model(node_ids=node_ids, pipe_ids=moc_pipes, device_ids=dev.ids,
                   device_links=dev.links, **families, pipe_nodes=pipe_nodes,
                   dropped_pipes=dropped, demand_correction=correction,
                   pump_speed=dev.pump_speed, pump_inertia=dev.pump_inertia,
@@ -368,7 +399,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
                   reference_friction=reference_friction, turbines=dev.turbines)
     model.node_index = nidx
     model.device_index = device_index
-    model.pipe_index = {p: i for i, p in enumerate(open_pipes)}
+    model.pipe_index = {p: i for i, p in enumerate(moc_pipes)}
+    model.lumped_pipes = [open_pipes[i] for i in np.flatnonzero(lumped)]
     return model
 
 _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
@@ -380,7 +412,7 @@ _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
                   area="n_area", h_lo="n_hlo", h_hi="n_hhi", lim="n_lim", spill="n_spill",
                   n_top="n_ntop", n_bottom="n_nbot", admit="n_admit", air="n_air",
                   air_new="n_air_new", air_max="n_air_max", cluster="n_cluster", H="n_H",
-                  Cn="n_Cn", out="n_out", qx="n_qx"),
+                  Cn="n_Cn", out="n_out", qx="n_qx", cap="n_cap"),
     "envelopes": dict(h_max="e_max", h_min="e_min", step_max="e_tmax", step_min="e_tmin"),
     "devices": dict(type="d_type", nu="d_nu", nd="d_nd", lu="d_lu", ld="d_ld",
                     kfull="d_kfull", koff="d_koff", tau0="d_tau0", tau_sched="d_tau_s",
@@ -388,7 +420,8 @@ _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
                     Q="d_Q", QR="d_QR", HR="d_HR", alpha="d_alpha", beta="d_beta",
                     alpha_set="d_alpha_set", speed_sched="d_speed_s", trip_t="d_trip_t",
                     tripped="d_tripped", kspeed="d_kspeed", tab="d_tab", suter_wh="wh",
-                    suter_wb="wb", pilot="d_pilot", tau="d_tau", chart="chart"),
+                    suter_wb="wb", pilot="d_pilot", tau="d_tau", chart="chart",
+                    inert="d_inert", q_prev="d_qprev"),
     "pilots": dict(par="pilot_par", z="pilot_z", side="pilot_side"),
     "clusters": dict(noff="c_noff", nodes="c_nodes", doff="c_doff", devs="c_devs",
                      size="c_size"),
@@ -716,13 +749,13 @@ class _Devices:
         self.QR, self.HR, self.alpha, self.beta, self.alpha_set = [], [], [], [], []
         self.kspeed, self.tab, self.ctime, self.pilot_index = [], [], [], []
         self.pilot_devices, self.pilot_par, self.pilot_z, self.pilot_side = [], [], [], []
-        self.pilot_q1, self.charts = [], []
+        self.pilot_q1, self.charts, self.inert = [], [], []
         self.pump_speed, self.pump_inertia, self.curves = {}, {}, {}
         self.turbines: dict[str, dict] = {}  # id -> its steady operating data
 
     def add(self, did, link, kind, nu, nd, q, kfull=0.0, koff=0.0, k=0.0, tau0=1.0, cv=0,
             cvs=1, QR=1.0, HR=1.0, alpha=0.0, beta=0.0, alpha_set=0.0, kspeed=0.0, tab=0,
-            ctime=0.0, pilot_index=-1):
+            ctime=0.0, pilot_index=-1, inert=0.0):
         self.ids.append(did)
         self.links.append(link)
         for name, value in (("kind", kind), ("nu", nu), ("nd", nd), ("q", q),
@@ -730,7 +763,7 @@ class _Devices:
                             ("cv", cv), ("cvs", cvs), ("QR", QR), ("HR", HR),
                             ("alpha", alpha), ("beta", beta), ("alpha_set", alpha_set),
                             ("kspeed", kspeed), ("tab", tab), ("ctime", ctime),
-                            ("pilot_index", pilot_index)):
+                            ("pilot_index", pilot_index), ("inert", inert)):
             getattr(self, name).append(value)
 
 

@@ -419,7 +419,7 @@ class Firing:
             verb = "start" if a.kind == "start_pump" else "re-speed"
             return (f"{verb} pump {a.target}: speed ratio {now:.4g} → {goal:.4g} over "
                     f"{duration:.4g} s{replaced}"), True
-        did = a.target if a.target in model.device_index else f"{a.target}#valve"
+        did = f"{a.target}#valve" if f"{a.target}#valve" in model.device_index else a.target
         d = model.device_index[did]
         i = int(dev.tau_sched[d])
         now = table_value(self.builder.times[i], self.builder.values[i], at) if i >= 0 \

@@ -1,9 +1,12 @@
 """The fixed MOC grid: time step, segments per pipe and the wave-speed adjustment.
 
 With Courant number 1 every pipe gets N = max(1, round(L / (a dt))) segments and its wave
-speed is adjusted to a' = L / (N dt) (Wylie & Streeter 1993, §3.5). A pipe shorter than
-a·dt/2 keeps one segment and takes a larger adjustment instead of forcing a tiny global
-dt; every adjustment is reported.
+speed is adjusted to a' = L / (N dt) (Wylie & Streeter 1993, §3.5). Short pipes do not
+force a tiny global dt. With ``lump=True`` (the transient's default, ``short_pipes='lump'``)
+a pipe whose best N still adjusts its wave speed beyond the tolerance is not put on the
+grid at all: it is *lumped*, a rigid column between its end nodes with its compliance at
+them (``hydronet.elements.rigid_column``), solved with the device clusters. With
+``lump=False`` it keeps its N and the larger adjustment; every adjustment is reported.
 
 The automatic time step (:func:`choose_dt`) is the largest dt that meets all of
 
@@ -33,7 +36,8 @@ import pandas as pd
 
 from hydronet.errors import InputError
 
-DEFAULT_TOLERANCE = 0.05  # |a'/a - 1| above which a pipe is reported
+DEFAULT_TOLERANCE = 0.05  # |a'/a - 1| above which a pipe is reported (lumped, lumping)
+EXACT_ADJUSTMENT = 1e-6  # |a'/a - 1| up to which a pipe counts as on the grid exactly
 MAX_SHARE_BEYOND = 0.01  # automatic dt: share of the length allowed beyond the tolerance
 MAX_MEAN_ADJUSTMENT = 0.001  # automatic dt: mean |a'/a - 1| over the significant pipes
 SIGNIFICANT_SHARE = 0.01  # the shortest pipes carrying this share of the length are stubs
@@ -59,8 +63,12 @@ class Grid:
     dt : float                     time step [s]
     segments : Series[int]         N per pipe
     wave_speed : Series[float]     adjusted wave speed a' per pipe [m/s]
-    adjustment : Series[float]     a'/a - 1 per pipe [-]
-    tolerance : float              reporting threshold of |adjustment|
+    adjustment : Series[float]     a'/a - 1 per pipe [-] (a lumped pipe's: what its best N
+                                   would have needed; it keeps its own a)
+    tolerance : float              |adjustment| beyond which a pipe is reported (lumped
+                                   when ``lumped`` is given)
+    lumped : Series[bool]          per pipe: True if it is a lumped rigid column, not on the
+                                   grid (None: no pipe is)
     """
 
     dt: float
@@ -68,34 +76,78 @@ class Grid:
     wave_speed: pd.Series
     adjustment: pd.Series
     tolerance: float = DEFAULT_TOLERANCE
+    lumped: pd.Series | None = None
+
+    @property
+    def lumped_pipes(self) -> pd.Index:
+        """The lumped pipes' ids (empty without lumping)."""
+        if self.lumped is None:
+            return self.adjustment.index[:0]
+        return self.lumped.index[self.lumped.to_numpy()]
+
+    @property
+    def _on_grid(self) -> pd.Series:
+        """Adjustments of the pipes on the grid (all but the lumped ones)."""
+        if self.lumped is None:
+            return self.adjustment
+        return self.adjustment[~self.lumped.to_numpy()]
 
     @property
     def n_points(self) -> int:
-        """Solution points of all pipes together (N + 1 per pipe)."""
-        return int((self.segments + 1).sum())
+        """Solution points of the pipes on the grid together (N + 1 per pipe)."""
+        if self.lumped is None:
+            return int((self.segments + 1).sum())
+        return int((self.segments + 1)[~self.lumped.to_numpy()].sum())
 
     @property
     def max_adjustment(self) -> float:
-        """Largest |a'/a - 1| over all pipes."""
-        return float(self.adjustment.abs().max()) if len(self.adjustment) else 0.0
+        """Largest |a'/a - 1| over the pipes on the grid."""
+        adj = self._on_grid
+        return float(adj.abs().max()) if len(adj) else 0.0
 
     def share_exceeding(self, length: pd.Series, tolerance: float | None = None) -> float:
-        """Share of the total pipe length [-] whose wave speed is adjusted beyond
-        ``tolerance`` (the grid's own when omitted)."""
+        """Share of the total pipe length [-] on the grid whose wave speed is adjusted
+        beyond ``tolerance`` (the grid's own when omitted)."""
         tol = self.tolerance if tolerance is None else tolerance
-        beyond = self.adjustment.index[self.adjustment.abs() > tol]
+        adj = self._on_grid
+        beyond = adj.index[adj.abs() > tol]
         return float(length[beyond].sum() / length.sum()) if length.sum() else 0.0
+
+    def share_lumped(self, length: pd.Series) -> float:
+        """Share of the total pipe length [-] that is lumped."""
+        return float(length[self.lumped_pipes].sum() / length.sum()) if length.sum() else 0.0
 
     @property
     def exceeding(self) -> pd.Series:
-        """Adjustments of the pipes beyond the tolerance, largest first."""
-        big = self.adjustment[self.adjustment.abs() > self.tolerance]
+        """Adjustments of the pipes on the grid beyond the tolerance, largest first."""
+        adj = self._on_grid
+        big = adj[adj.abs() > self.tolerance]
         return big.reindex(big.abs().sort_values(ascending=False).index)
+
+    def treatments(self, length: pd.Series) -> dict:
+        """How many pipes and what length [m] each treatment covers: ``moc_exact`` (on the
+        grid, |a'/a - 1| ≤ EXACT_ADJUSTMENT), ``moc_adjusted`` (on the grid, adjusted
+        beyond that; within the tolerance when lumping, else possibly beyond it, see
+        ``beyond_tolerance``) and ``lumped`` (rigid columns)."""
+        adj = self.adjustment.abs()
+        lumped = np.zeros(len(adj), bool) if self.lumped is None else \
+            self.lumped.reindex(adj.index).to_numpy()
+        exact = (adj.to_numpy() <= EXACT_ADJUSTMENT) & ~lumped
+        adjusted = ~exact & ~lumped
+        beyond = adjusted & (adj.to_numpy() > self.tolerance)
+        L = length.reindex(adj.index).to_numpy(dtype=float)
+        return {name: dict(pipes=int(mask.sum()), length_m=float(L[mask].sum()))
+                for name, mask in (("moc_exact", exact), ("moc_adjusted", adjusted),
+                                   ("beyond_tolerance", beyond), ("lumped", lumped))}
 
     def report(self) -> str:
         """One paragraph on the grid, naming the pipes beyond the tolerance."""
         text = (f"dt = {self.dt * 1000:.4g} ms, {self.n_points} points; largest wave-speed "
                 f"adjustment {self.max_adjustment * 100:.2f} %")
+        n_lumped = len(self.lumped_pipes)
+        if n_lumped:
+            text += (f"; {n_lumped} pipes lumped as rigid columns (their best segment count "
+                     f"would adjust the wave speed beyond ±{self.tolerance * 100:.0f} %)")
         ex = self.exceeding
         if len(ex):
             worst = ", ".join(f"{pid} ({v * 100:+.1f} %)" for pid, v in ex.head(5).items())
@@ -138,19 +190,51 @@ class DtChoice:
 
 
 def make_grid(length: pd.Series, wave_speed: pd.Series, dt: float | None = None,
-              tolerance: float = DEFAULT_TOLERANCE) -> Grid:
+              tolerance: float = DEFAULT_TOLERANCE, lump: bool = False) -> Grid:
     """Discretise pipes of given length [m] and wave speed [m/s] (Series by pipe id);
-    ``dt`` None: :func:`auto_dt` of the network alone (no events, no run length)."""
+    ``dt`` None: :func:`auto_dt` of the network alone (no events, no run length).
+    ``lump``: the pipes whose best N adjusts the wave speed beyond ``tolerance`` are
+    lumped (``Grid.lumped``) instead of adjusted. InputError naming the pipe if a length or
+    wave speed is not a positive finite number (no treatment can be chosen for it)."""
+    check_pipes(length, wave_speed)
+    try:
+        tolerance = float(tolerance)
+    except (TypeError, ValueError):
+        raise InputError(f"wave_speed_tolerance must be a number, got {tolerance!r}") from None
+    if not (math.isfinite(tolerance) and tolerance > 0.0):
+        raise InputError(f"wave_speed_tolerance must be a positive fraction (0.05 is ±5 %), "
+                         f"got {tolerance!r}")
     if dt is None:
         dt = auto_dt(length, wave_speed, tolerance)
     dt = check_dt(dt)
     n = np.maximum(1, np.rint(length.to_numpy() / (wave_speed.to_numpy() * dt))).astype(int)
     adjusted = length.to_numpy() / (n * dt)
+    adjustment = pd.Series(adjusted / wave_speed.to_numpy() - 1.0, index=length.index,
+                           name="adjustment")
+    lumped = pd.Series(adjustment.abs().to_numpy() > tolerance, index=length.index,
+                       name="lumped") if lump else None
     return Grid(dt=dt, segments=pd.Series(n, index=length.index, name="segments"),
                 wave_speed=pd.Series(adjusted, index=length.index, name="wave_speed"),
-                adjustment=pd.Series(adjusted / wave_speed.to_numpy() - 1.0,
-                                     index=length.index, name="adjustment"),
-                tolerance=tolerance)
+                adjustment=adjustment, tolerance=tolerance, lumped=lumped)
+
+
+def check_pipes(length: pd.Series, wave_speed: pd.Series,
+                diameter: pd.Series | None = None) -> None:
+    """InputError naming the first pipe whose length [m], wave speed [m/s] or diameter [m]
+    is not a positive finite number: neither a grid nor a lumped column can be made of it."""
+    for what, values in (("length", length), ("wave speed", wave_speed),
+                         ("diameter", diameter)):
+        if values is None:
+            continue
+        v = values.to_numpy(dtype=float)
+        bad = ~(np.isfinite(v) & (v > 0.0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            unit = "m/s" if what == "wave speed" else "m"
+            raise InputError(f"pipe {values.index[i]!r} has {what} {v[i]!r} {unit}; it must "
+                             f"be a positive finite number (no grid segment or lumped column "
+                             f"can be made of it)" + (f"; {int(bad.sum())} pipes have such "
+                                                      f"a {what}" if bad.sum() > 1 else ""))
 
 
 def check_dt(dt) -> float:
@@ -224,8 +308,12 @@ def choose_dt(length: pd.Series, wave_speed: pd.Series, duration: float | None =
 
 def coarse_grid_problem(grid: Grid, length: pd.Series, wave_speed: pd.Series) -> str | None:
     """Why a given grid is too coarse to run (more than COARSE_SHARE of the length adjusted
-    beyond ±COARSE_TOLERANCE), with the largest dt that avoids it; None if it is not."""
-    share = grid.share_exceeding(length, COARSE_TOLERANCE)
+    beyond ±COARSE_TOLERANCE, or lumped where its best N would be: a grid that coarse
+    changes the physics of too much of the network either way), with the largest dt that
+    avoids it; None if it is not."""
+    raw = grid.adjustment.abs()
+    share = float(length[raw.index[raw > COARSE_TOLERANCE]].sum() / length.sum()) \
+        if length.sum() else 0.0
     if share <= COARSE_SHARE:
         return None
     L = length.to_numpy(dtype=float)
@@ -238,9 +326,11 @@ def coarse_grid_problem(grid: Grid, length: pd.Series, wave_speed: pd.Series) ->
         if ok.any():
             fine = float(dts[int(np.argmax(ok))])
             break
-    return (f"dt = {_fmt(grid.dt)} adjusts the wave speed of {share * 100:.0f} % of the "
+    worst = raw.idxmax()
+    verb = "would adjust (lumped instead)" if len(grid.lumped_pipes) else "adjusts"
+    return (f"dt = {_fmt(grid.dt)} {verb} the wave speed of {share * 100:.0f} % of the "
             f"network's length by more than ±{COARSE_TOLERANCE * 100:.0f} % (largest "
-            f"{grid.max_adjustment * 100:.0f} %, in {grid.exceeding.index[0]!r}); "
+            f"{raw[worst] * 100:.0f} %, in {worst!r}); "
             f"dt ≤ {_fmt(fine)} avoids it")
 
 

@@ -188,11 +188,13 @@ def scratch_for(size, n_nodes, z):
 
 @njit(cache=True, inline="always")
 def _pipeless(g, cmode, nodes, surge, nv):
-    """True if junction ``g`` stores nothing: no pipe, no surge device, no cavity."""
+    """True if junction ``g`` stores nothing: no pipe, no lumped pipe's compliance, no
+    surge device, no cavity."""
     nodes_S = nodes.S
     nodes_type = nodes.type
     surge_at_node = surge.at_node
-    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0:
+    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0 or \
+            nodes.cap[g] > 0.0:
         return False
     if cmode == DVCM and nv[g, NV_FIX] > 0.0:
         return False
@@ -209,7 +211,8 @@ def _pocket(g, nodes, surge, devices):
     nodes_S = nodes.S
     nodes_type = nodes.type
     surge_at_node = surge.at_node
-    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0:
+    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0 or \
+            nodes.cap[g] > 0.0:
         return False
     for d in range(devices_type.shape[0]):
         if (devices_nu[d] == g or devices_nd[d] == g) and not dispatch.is_shut(d, devices):
@@ -450,6 +453,7 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     nodes_qx = nodes.qx
     nodes_type = nodes.type
     nodes_z = nodes.z
+    nodes_cap = nodes.cap
     s_a = s.a
     s_f = s.f
     s_group = s.group
@@ -526,6 +530,9 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                     qo, dqo = orifice(h - nodes_z[g], nodes_ko[g])
                     f[i] = nodes_Cn[g] - nodes_S[g] * h - nodes_qd[g] - qo - nodes_qx[g]
                     a[i, i] = -nodes_S[g] - dqo
+                    if nodes_cap[g] > 0.0:  # lumped pipes' compliance (rigid_column)
+                        f[i] -= nodes_cap[g] * (h - nodes_H[g]) / dt
+                        a[i, i] -= nodes_cap[g] / dt
                     if surge_at_node[g] >= 0:
                         m = surge_at_node[g]
                         qs, dqs = dispatch.surge_flow(surge_kind[m], h, surge_par[m],

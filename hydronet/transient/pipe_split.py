@@ -141,7 +141,8 @@ def run(sim, split: pipe_points.Split, progress: bool = False):
     pipes = split.net.pipes
     if sim._given_dt:
         inner._grid = grid_law.make_grid(pipes["length"], pipes["wave_speed"], sim._grid.dt,
-                                         sim.wave_speed_tolerance)
+                                         sim.wave_speed_tolerance,
+                                         lump=sim.short_pipes == "lump")
         problem = grid_law.coarse_grid_problem(inner._grid, pipes["length"],
                                                pipes["wave_speed"])
         if problem and not sim.allow_coarse:

@@ -151,6 +151,14 @@ class Results:
         order = [lid for lid in (sim._record_links or net.links) if lid in flow.columns]
         flow = flow[order]
         flow_end = pd.DataFrame(rec.Qe, index=times, columns=recording.pipe_ids)
+        lumped = set(getattr(model, "lumped_pipes", ()))
+        if lumped:  # a rigid column's flow is the same at both ends
+            cols = [j for j, d in enumerate(recording.dev_ids) if d in lumped]
+            flow_end = pd.concat([flow_end, pd.DataFrame(
+                rec.Qd[:, cols], index=times, columns=[recording.dev_ids[j] for j in cols])],
+                axis=1)
+            flow_end = flow_end[[lid for lid in (sim._record_links or net.links)
+                                 if lid in flow_end.columns]]
         turbines = getattr(model, "turbines", {})
         pumps = [j for j, d in enumerate(recording.dev_ids)
                  if d in net.pumps.index or d in turbines]
@@ -502,6 +510,31 @@ def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.Dat
     idx = model_indices(model.node_index, net.nodes.index)
     env["cavity_max"] = model.models.nv[idx, K.NV_MAX]
     env["t_vapour"] = model.models.nv_t[idx] * dt
+    lumped = list(getattr(model, "lumped_pipes", ()))
+    if lumped:  # a lumped pipe's cavities are its end nodes'
+        full = pipe_env
+        pipe_env = full.loc[[p for p in full.index if p in model.pipe_index]].copy()
+        j = model_indices(model.device_index, lumped)
+        nu, nd = model.devices.nu[j], model.devices.nd[j]
+        cm_u, cm_d = model.models.nv[nu, K.NV_MAX], model.models.nv[nd, K.NV_MAX]
+        tv_u, tv_d = model.models.nv_t[nu] * dt, model.models.nv_t[nd] * dt
+        length = net.pipes["length"].loc[lumped].to_numpy(dtype=float)
+        full.loc[lumped, "cavity_max"] = np.maximum(cm_u, cm_d)
+        full.loc[lumped, "x_cavity_max"] = np.where(cm_d > cm_u, length, 0.0)
+        full.loc[lumped, "t_vapour"] = np.maximum(tv_u, tv_d)
+        full.loc[lumped, "x_t_vapour"] = np.where(tv_d > tv_u, length, 0.0)
+        if len(pipe_env):
+            _cavity_envelopes_on_grid(net, model, dt, pipe_env)
+            for column in ("cavity_max", "x_cavity_max", "t_vapour", "x_t_vapour"):
+                full.loc[pipe_env.index, column] = pipe_env[column]
+        return
+    _cavity_envelopes_on_grid(net, model, dt, pipe_env)
+
+
+def _cavity_envelopes_on_grid(net, model, dt: float, pipe_env: pd.DataFrame) -> None:
+    """:func:`_cavity_envelopes` of the pipes on the grid (``pipe_env``'s rows)."""
+    from hydronet.transient import kernels as K
+
     rows = model_indices(model.pipe_index, pipe_env.index)
     off = model.pipes.off
     k0, k1 = off[rows], off[rows + 1]
@@ -575,7 +608,46 @@ def _end_elevations(net, ids) -> tuple[np.ndarray, np.ndarray]:
 
 def _pipe_envelope(net, model) -> pd.DataFrame:
     """Per pipe, over all its points: the head and pressure extremes and where [m from
-    its start] each occurred (the first such point)."""
+    its start] each occurred (the first such point); a lumped pipe's over its two end
+    nodes (``_lumped_envelope``), the pipes in the network's order."""
+    env = _grid_pipe_envelope(net, model)
+    lumped = list(getattr(model, "lumped_pipes", ()))
+    if not lumped:
+        return env
+    both = pd.concat([env, _lumped_envelope(net, model, lumped)]) if len(env) else \
+        _lumped_envelope(net, model, lumped)
+    order = [p for p in net.pipes.index if p in both.index]
+    return both.loc[order]
+
+
+def _lumped_envelope(net, model, ids: list[str]) -> pd.DataFrame:
+    """The envelope of each lumped pipe (a rigid column, ``elements.rigid_column``): the
+    extremes of its two end nodes (the engine's, so a check valve's or inline valve's
+    virtual node where the pipe has one), x 0 at its start node and its length at its end;
+    pressures with the pipes' end elevations (``_end_elevations``)."""
+    dev = model.devices
+    j = model_indices(model.device_index, ids)
+    nu, nd = dev.nu[j], dev.nd[j]
+    hmax, hmin = model.envelopes.h_max, model.envelopes.h_min
+    zs, ze = _end_elevations(net, ids)
+    length = net.pipes["length"].loc[ids].to_numpy(dtype=float)
+
+    def pick(start, end, larger):
+        at_end = end > start if larger else end < start
+        return np.where(at_end, end, start), np.where(at_end, length, 0.0)
+
+    head_max, x_hmax = pick(hmax[nu], hmax[nd], True)
+    head_min, x_hmin = pick(hmin[nu], hmin[nd], False)
+    p_max, x_pmax = pick(hmax[nu] - zs, hmax[nd] - ze, True)
+    p_min, x_pmin = pick(hmin[nu] - zs, hmin[nd] - ze, False)
+    return pd.DataFrame(dict(head_max=head_max, head_min=head_min, pressure_max=p_max,
+                             pressure_min=p_min, x_head_max=x_hmax, x_head_min=x_hmin,
+                             x_pressure_max=x_pmax, x_pressure_min=x_pmin),
+                        index=pd.Index(ids, name="id"))
+
+
+def _grid_pipe_envelope(net, model) -> pd.DataFrame:
+    """:func:`_pipe_envelope` of the pipes on the grid."""
     ids = model.pipe_ids
     if not len(ids):
         env = pd.DataFrame.from_dict({}, orient="index")

@@ -93,8 +93,19 @@ class Transient:
         'fixed': junction demands stay at their steady value; 'orifice': they follow
         q = q0 sqrt(p / p0) (pressure-dependent, as most surge tools model consumers).
     wave_speed_tolerance : float
-        Relative wave-speed adjustment above which pipes are reported in ``stats``; a
-        warning is raised when such pipes make up more than 5 % of the network's length.
+        Relative wave-speed adjustment |a'/a - 1| allowed on the grid (default 0.05,
+        ±5 %). With ``short_pipes='lump'`` a pipe whose best whole number of segments at
+        dt would need more is lumped; with 'adjust' it is adjusted and reported in
+        ``stats``, and a warning is raised when such pipes make up more than 5 % of the
+        network's length.
+    short_pipes : {'lump', 'adjust'}
+        What becomes of a pipe too short for the grid (its wave speed beyond
+        ``wave_speed_tolerance``): 'lump' (default) makes it a rigid column between its
+        end nodes, its inertance and friction solved with the device clusters, its
+        compliance g A L / a² put half at each end node (``elements.rigid_column``);
+        'adjust' keeps it on the grid with its wave speed adjusted to whole segments
+        (the behaviour of earlier versions). ``stats['short_pipes']`` gives the pipes and
+        length of each treatment.
     pump_check_valves : bool
         Give every pump a discharge check valve (EPANET's pumps cannot run backwards).
     record_every : int
@@ -147,7 +158,7 @@ class Transient:
                  cavitation: str | None = None, temperature: float = 20.0,
                  gas_fraction: float = 1.0e-7, cavity_psi: float = 1.0,
                  allow_coarse: bool = False, start_at: str | float | None = None,
-                 controls: bool = True):
+                 controls: bool = True, short_pipes: str = "lump"):
         try:
             duration = float(duration)
         except (TypeError, ValueError):
@@ -162,13 +173,17 @@ class Transient:
         self.duration = duration
         self.allow_coarse = bool(allow_coarse)
         self.wave_speed_tolerance = wave_speed_tolerance
+        if short_pipes not in SHORT_PIPES:
+            raise InputError(f"short_pipes must be one of {SHORT_PIPES}, got {short_pipes!r}")
+        self.short_pipes = short_pipes
         self._grid: Grid | None = None
         self._choice: DtChoice | None = None
         self._grid_key: int | None = None  # len(self.events) the automatic grid was made for
         self._given_dt = dt is not None
         if self._given_dt:
             self._grid = make_grid(net.pipes["length"], net.pipes["wave_speed"],
-                                   grid_law.check_dt(dt), wave_speed_tolerance)
+                                   grid_law.check_dt(dt), wave_speed_tolerance,
+                                   lump=short_pipes == "lump")
             if self._grid.dt > duration:
                 raise InputError(f"dt = {self._grid.dt} s is longer than the run "
                                  f"({duration} s)")
@@ -770,7 +785,8 @@ class Transient:
             length, speed = self.net.pipes["length"], self.net.pipes["wave_speed"]
             self._choice = grid_law.choose_dt(length, speed, self.duration,
                                               self._time_scales(), self.wave_speed_tolerance)
-            self._grid = make_grid(length, speed, self._choice.dt, self.wave_speed_tolerance)
+            self._grid = make_grid(length, speed, self._choice.dt, self.wave_speed_tolerance,
+                                   lump=self.short_pipes == "lump")
             self._grid_key = len(self.events)
         return self._grid
 
@@ -831,7 +847,8 @@ class Transient:
         elif not self._choice.accurate:
             notes.append(f"{name}: {self._choice.reason}")
             warnings.warn(notes[-1], GridWarning, stacklevel=2)
-        if grid.share_exceeding(self.net.pipes["length"]) > WARN_LENGTH_SHARE:
+        if grid.share_exceeding(self.net.pipes["length"]) > WARN_LENGTH_SHARE or \
+                grid.share_lumped(self.net.pipes["length"]) > WARN_LENGTH_SHARE:
             notes.append(f"{name}: {grid.report()}")
             warnings.warn(notes[-1], GridWarning, stacklevel=2)
         self._check_memory()
@@ -903,6 +920,11 @@ class Transient:
                      point_steps_per_s=n_points * n_steps / wall if wall > 0 else math.inf,
                      max_wave_speed_adjustment=self.grid.max_adjustment,
                      pipes_beyond_tolerance=list(self.grid.exceeding.index),
+                     short_pipes=dict(treatment=self.short_pipes,
+                                      tolerance=self.grid.tolerance,
+                                      **self.grid.treatments(self.net.pipes["length"]),
+                                      lumped_pipes=list(model.lumped_pipes),
+                                      largest_cluster=_largest_cluster(model)),
                      demand_correction_m3s=model.demand_correction,
                      pump_speed_epanet_vs_model=model.pump_speed,
                      pump_inertia_kg_m2=model.pump_inertia,
@@ -1396,6 +1418,20 @@ class Transient:
                                f"devices {', '.join(map(repr, devs))} (nodes "
                                f"{', '.join(map(repr, nodes))}){hint}", time=t,
                                element=devs[0] if devs else None)
+
+
+SHORT_PIPES = ("lump", "adjust")  # Transient(short_pipes=...): the treatments of short pipes
+
+
+def _largest_cluster(model: Model) -> dict:
+    """The largest device cluster: its nodes, devices and unknowns (its dense Newton's
+    size, ``Clusters.size``)."""
+    cl = model.clusters
+    nodes, devs = np.diff(cl.noff), np.diff(cl.doff)
+    if not len(nodes):
+        return dict(nodes=0, devices=0, unknowns=0)
+    k = int(np.argmax(nodes + 2 * devs))
+    return dict(nodes=int(nodes[k]), devices=int(devs[k]), unknowns=int(nodes[k] + 2 * devs[k]))
 
 
 _COARSE_FIX = ("use a smaller dt, omit dt for the automatic choice, or pass "

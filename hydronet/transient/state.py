@@ -13,7 +13,8 @@ module of ``hydronet.elements`` (``pilot_valve`` for ``Pilots.par``/``Pilots.z``
 surge device modules for ``SurgeDevices.par``/``SurgeDevices.st``). Index arrays are
 int64, everything else float64; "point" means a solution point of the MOC grid, "node" an
 engine node (the network's nodes, then virtual nodes ``<pipe>#cv`` and ``<pipe>#valve``),
-"device" a zero-length link (valve, pump, check valve, pilot valve, turbine).
+"device" a zero-length link (valve, pump, check valve, pilot valve, turbine) or a short
+pipe lumped as a rigid column (``elements.rigid_column``).
 
 Node kinds (``Nodes.type``): ``JUNCTION``, ``RESERVOIR``, ``TANK``, ``INACTIVE`` (no open
 link). A tank's level stays within [``Nodes.h_lo``, ``Nodes.h_hi``]: at its top its head is
@@ -88,6 +89,8 @@ class Nodes(NamedTuple):
     Cn: np.ndarray  # this step's sum of the pipe ends' C constants [m³/s]
     out: np.ndarray  # demand + orifice outflow; a tank's overflow [m³/s]
     qx: np.ndarray  # side flow out of the node from dynamic devices this step [m³/s]
+    cap: np.ndarray  # storage of the lumped pipes' compliance at the node, Σ g A L/(2 a²)
+    #                  [m²] (junctions; a tank's is in its area), 0 elsewhere
 
 
 class Envelopes(NamedTuple):
@@ -133,6 +136,8 @@ class Devices(NamedTuple):
     pilot: np.ndarray  # int64: pilot valve: its row in Pilots, -1 other kinds
     chart: np.ndarray  # hill charts of all turbines end to end (elements.turbine.pack);
     #                    a turbine's offset in it is its ``tab``
+    inert: np.ndarray  # rigid column (a lumped pipe): inertance L/(g A) [s²/m²], else 0
+    q_prev: np.ndarray  # rigid column: its flow at the step's start [m³/s]
 
 
 class Pilots(NamedTuple):
