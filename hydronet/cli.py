@@ -202,6 +202,13 @@ def _parser() -> argparse.ArgumentParser:
                           "[limits] table (the sidecar's schema; without FILE: the "
                           "sidecar's own); prints the verdict and the worst rows, writes "
                           "acceptance.csv, exits with status 4 on a violation")
+    surge.add_argument("--short-pipes", choices=("lump", "adjust"), default="lump",
+                       help="pipes too short for the grid (wave speed beyond the tolerance "
+                            "at their best segment count): 'lump' them as rigid columns "
+                            "(default) or 'adjust' their wave speed")
+    surge.add_argument("--wave-speed-tolerance", type=float, default=0.05, metavar="FRACTION",
+                       help="largest wave-speed adjustment |a'/a - 1| kept on the grid "
+                            "(default 0.05)")
     surge.add_argument("--allow-coarse", action="store_true",
                        help="accept a time step coarser than the network's shortest pipes "
                             "need (their wave speeds are adjusted more)")
@@ -350,7 +357,7 @@ def _info(args) -> int:
     junctions = net.nodes.index[net.nodes["type"] == "junction"]
     print(f"  steady: total demand {state.demand[junctions].sum() * 1000:.1f} L/s, "
           f"pressure {p[junctions].min():.1f}–{p[junctions].max():.1f} m")
-    grid = make_grid(net.pipes["length"], net.pipes["wave_speed"], args.dt)
+    grid = make_grid(net.pipes["length"], net.pipes["wave_speed"], args.dt, lump=True)
     print("  grid: " + grid.report())
     return 0
 
@@ -401,7 +408,9 @@ def _surge(args) -> int:
                              demand_model=args.demand_model, friction=args.friction,
                              cavitation=args.cavitation, temperature=args.temperature,
                              record_every=args.record_every, start_at=start,
-                             controls=not args.no_controls, **options)
+                             controls=not args.no_controls,
+                             short_pipes=args.short_pipes,
+                             wave_speed_tolerance=args.wave_speed_tolerance, **options)
     if not (args.close or args.open or args.trip or args.burst or args.event
             or sim.timed_controls):
         raise hydronet.InputError("surge needs an event: --close, --open, --trip, --burst or "

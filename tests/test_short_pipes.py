@@ -1,0 +1,181 @@
+"""Short pipes lumped as rigid columns (``hydronet.elements.rigid_column``).
+
+A pipe whose best whole number of segments at the run's dt would adjust its wave speed
+beyond the tolerance (±5 %) is a rigid column between its end nodes, its compliance
+g A L / a² half at each end node. The analytic checks use the rigid-water-column theory
+(Wylie & Streeter 1993, §1.5: flow establishment in a pipe; ch. 10: the mass oscillation
+of a surge tank, period 2π sqrt(L A_s / (g A))); the network checks compare the envelope
+at the automatic dt with a run at a dt fine enough to need no treatment.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import hydronet
+from hydronet.elements import rigid_column
+from hydronet.transient import grid as grid_law
+from hydronet.units import G
+
+from .conftest import valve_line, write_inp
+
+
+def _two_reservoirs(tmp_path, length=5.0, diameter=0.1, h1=101.0, h2=100.0):
+    """R1 (head h1) - P1 - R2 (head h2): one pipe between two reservoirs (Darcy–Weisbach,
+    0.05 mm)."""
+    body = (f"[RESERVOIRS]\nR1 {h1}\nR2 {h2}\n[PIPES]\n"
+            f"P1 R1 R2 {length} {diameter * 1000} 0.05 0 Open\n")
+    return hydronet.load(write_inp(tmp_path, "two_reservoirs", body), wave_speed=1000.0)
+
+
+def test_flow_establishment_follows_the_rigid_column_law(tmp_path):
+    """R1 - 5 m of DN100 - R2 at dt 10 ms (one segment would need the wave speed doubled:
+    lumped). R1's head steps up by 1 m: the column accelerates as
+    I dQ/dt = ΔH - R Q|Q| (I = L/(gA)), whose answer is
+    Q(t) = Q∞ tanh(t/τ + artanh(Q0/Q∞)), Q∞ = sqrt(ΔH/R), τ = I/sqrt(ΔH R)
+    (Wylie & Streeter 1993, §1.5, establishment of flow). Backward Euler's error is first
+    order, about dt/(2τ) of the change at most (τ = 0.37 s here: 1.4 %); the test allows
+    2 % of Q∞ - Q0 and 0.1 % of Q∞ at the end, once the flow has settled."""
+    net = _two_reservoirs(tmp_path)
+    sim = hydronet.Transient(net, dt=0.01, duration=3.0, allow_coarse=True)
+    sim.reservoir_step("R1", at=0.5, delta=1.0)
+    res = sim.run()
+    sp = res.stats["short_pipes"]
+    assert sp["lumped"] == {"pipes": 1, "length_m": 5.0}
+    assert sp["lumped_pipes"] == ["P1"]
+    assert res.stats["n_points"] == 0  # no pipe left on the grid
+    q = res.flow["P1"]
+    q0 = float(q.iloc[0])
+    state = hydronet.steady(net)
+    r = (101.0 - 100.0) / (q0 * abs(q0))  # the pipe's R from its steady loss, as assembled
+    assert q0 == pytest.approx(float(state.flow["P1"]), rel=1e-12)
+    dh = 2.0
+    q_inf = math.sqrt(dh / r)
+    inert = rigid_column.inertance(5.0, 0.1)
+    tau = inert / math.sqrt(dh * r)
+    t = q.index.to_numpy() - 0.5
+    after = t > 0.0
+    exact = q_inf * np.tanh(t[after] / tau + math.atanh(q0 / q_inf))
+    error = np.abs(q.to_numpy()[after] - exact)
+    assert error.max() < 0.02 * (q_inf - q0), error.max() / (q_inf - q0)
+    assert abs(q.iloc[-1] - q_inf) < 1e-3 * q_inf
+    assert (res.flow_end["P1"] == q).all()  # one flow through a rigid column
+    # its envelope is its end nodes'
+    assert res.pipe_envelope.at["P1", "head_max"] == pytest.approx(101.0)
+    assert res.pipe_envelope.at["P1", "head_min"] == pytest.approx(100.0)
+
+
+def test_surge_tank_mass_oscillation_period(tmp_path):
+    """R1 - 5 m of DN200 (lumped at dt 10 ms) - tank T1 of 0.5 m diameter, frictionless,
+    at rest (the tank's level at the reservoir's head). R1 steps up by 1 m at 0.1 s: the
+    level oscillates about the new head with the period 2π sqrt(L A_s/(g A)) = 11.2 s
+    (Wylie & Streeter 1993, ch. 10, frictionless mass oscillation; the column's compliance,
+    7.7e-7 m² at the tank, is 4e-6 of its plan area). Backward Euler changes the period
+    by a relative (ω dt)²/3 = 1e-5; the crossings are interpolated between steps: the test
+    allows 0.2 %; the amplitude 1 m is kept within 5 % over the first period (backward
+    Euler's damping, (1 + (ω dt)²)^(-T/(2 dt)) = 0.983)."""
+    body = ("[RESERVOIRS]\nR1 100\n[TANKS]\nT1 90 10 0 20 500 0\n[PIPES]\n"
+            "P1 R1 T1 5 200 0.05 0 Open\n")
+    net = hydronet.load(write_inp(tmp_path, "surge_tank", body), wave_speed=1000.0)
+    sim = hydronet.Transient(net, dt=0.01, duration=25.0, allow_coarse=True,
+                             friction="none")
+    sim.reservoir_step("R1", at=0.1, delta=1.0)
+    res = sim.run()
+    assert res.stats["short_pipes"]["lumped_pipes"] == ["P1"]
+    level = res.head["T1"] - 101.0
+    t = level.index.to_numpy()
+    y = level.to_numpy()
+    up = np.flatnonzero((y[:-1] < 0.0) & (y[1:] >= 0.0))
+    crossing = t[up] - y[up] * (t[up + 1] - t[up]) / (y[up + 1] - y[up])
+    period = np.diff(crossing)
+    area, tank_area = math.pi * 0.2**2 / 4.0, math.pi * 0.5**2 / 4.0
+    expected = 2.0 * math.pi * math.sqrt(5.0 * tank_area / (G * area))
+    assert len(period) >= 1
+    assert period[0] == pytest.approx(expected, rel=2e-3)
+    first = (t > 0.1) & (t < 0.1 + expected)
+    assert -y[first].min() == pytest.approx(1.0, rel=0.05)
+    assert y[first].max() == pytest.approx(1.0, rel=0.05)
+
+
+def test_compliance_half_at_each_end(tmp_path):
+    """R1 - 5 m of DN100 (lumped at dt 10 ms) - dead-end junction J1. R1 steps up by 1 m:
+    once the column's own mode has died out (backward Euler damps it) J1 stands at the new
+    head and the volume that passed through the column is the compliance of the pipe's far
+    half, (g A L / (2 a²)) ΔH (continuity ∂H/∂t + (a²/(gA)) ∂Q/∂x = 0 integrated over the
+    half at J1; the half at the reservoir is fed by the reservoir). Backward Euler keeps
+    the node's volume exactly: the test allows 1e-6 of it."""
+    body = ("[JUNCTIONS]\nJ1 0 0\n[RESERVOIRS]\nR1 100\n[PIPES]\n"
+            "P1 R1 J1 5 100 0.05 0 Open\n")
+    net = hydronet.load(write_inp(tmp_path, "dead_end", body), wave_speed=1000.0)
+    sim = hydronet.Transient(net, dt=0.01, duration=3.0, allow_coarse=True)
+    sim.reservoir_step("R1", at=0.1, delta=1.0)
+    res = sim.run()
+    q = res.flow["P1"].to_numpy()
+    assert res.head["J1"].iloc[-1] == pytest.approx(101.0, abs=1e-6)
+    volume = float(q[1:].sum() * 0.01)  # backward Euler: each step's flow over its step
+    half = 0.5 * G * (math.pi * 0.1**2 / 4.0) * 5.0 / 1000.0**2
+    assert half == pytest.approx(0.5 * rigid_column.compliance(5.0, 0.1, 1000.0))
+    assert volume == pytest.approx(half * 1.0, rel=1e-6)
+
+
+def test_no_short_pipe_runs_bit_identically(tmp_path):
+    """A network whose pipes all fit the grid within the tolerance runs bit for bit the
+    same with the treatment on and off (nothing is lumped; the grid, the assembly and the
+    kernels take the same path)."""
+    net = hydronet.load(valve_line(tmp_path))
+    runs = []
+    for mode in ("lump", "adjust"):
+        sim = hydronet.Transient(net, duration=2.0, short_pipes=mode)
+        sim.close_valve("V1", start=0.1, duration=0.5)
+        runs.append(sim.run())
+    a, b = runs
+    assert a.stats["short_pipes"]["lumped"]["pipes"] == 0
+    for name in ("head", "flow", "flow_end", "envelope", "pipe_envelope", "points"):
+        left, right = getattr(a, name), getattr(b, name)
+        assert left.columns.equals(right.columns)
+        assert np.array_equal(left.select_dtypes("number").to_numpy(),
+                              right.select_dtypes("number").to_numpy()), name
+
+
+def test_stats_count_pipes_and_length_of_each_treatment(net3):
+    """Net3 at 5 ms: the treatments partition the pipes and their length; at the same dt
+    without lumping the lumped pipes are the ones beyond the tolerance."""
+    length = net3.pipes["length"]
+    lump = grid_law.make_grid(length, net3.pipes["wave_speed"], 0.005, lump=True)
+    adjust = grid_law.make_grid(length, net3.pipes["wave_speed"], 0.005)
+    t = lump.treatments(length)
+    assert t["moc_exact"]["pipes"] + t["moc_adjusted"]["pipes"] + t["lumped"]["pipes"] == \
+        len(length)
+    total = t["moc_exact"]["length_m"] + t["moc_adjusted"]["length_m"] + \
+        t["lumped"]["length_m"]
+    assert total == pytest.approx(float(length.sum()))
+    assert t["beyond_tolerance"]["pipes"] == 0
+    assert sorted(lump.lumped_pipes) == sorted(adjust.exceeding.index)
+    assert lump.max_adjustment <= 0.05 < adjust.max_adjustment
+    assert lump.n_points == adjust.n_points - int(
+        (adjust.segments[lump.lumped_pipes] + 1).sum())
+
+
+@pytest.mark.parametrize(("column", "value", "what"), [
+    ("length", 0.0, "length"), ("length", math.nan, "length"),
+    ("wave_speed", math.inf, "wave speed"), ("diameter", 0.0, "diameter"),
+    ("diameter", math.nan, "diameter")])
+def test_a_pipe_without_a_treatment_is_an_input_error(tmp_path, column, value, what):
+    """A pipe of zero or non-finite length, wave speed or diameter (set after loading,
+    where the .inp reader's checks do not see it) has no grid and no lumped column: an
+    InputError naming the pipe and the quantity."""
+    net = hydronet.load(valve_line(tmp_path))
+    net.pipes.loc["P1", column] = value
+    with pytest.raises(hydronet.InputError, match=f"pipe 'P1' has {what}"):
+        sim = hydronet.Transient(net, dt=0.01, duration=1.0)
+        sim.close_valve("V1", start=0.1, duration=0.5)
+        sim.run()
+
+
+def test_short_pipes_option_is_checked(tmp_path):
+    net = hydronet.load(valve_line(tmp_path))
+    with pytest.raises(hydronet.InputError, match="short_pipes must be one of"):
+        hydronet.Transient(net, duration=1.0, short_pipes="merge")
