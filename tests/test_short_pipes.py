@@ -24,33 +24,36 @@ from .conftest import valve_line, write_inp
 
 
 def _two_reservoirs(tmp_path, length=5.0, diameter=0.1, h1=101.0, h2=100.0):
-    """R1 (head h1) - P1 - R2 (head h2): one pipe between two reservoirs (Darcy–Weisbach,
-    0.05 mm)."""
-    body = (f"[RESERVOIRS]\nR1 {h1}\nR2 {h2}\n[PIPES]\n"
-            f"P1 R1 R2 {length} {diameter * 1000} 0.05 0 Open\n")
+    """R1 (head h1) - P1 - J1 - P2 - R2 (head h2): two pipes of ``length``/2 each between
+    two reservoirs (Darcy–Weisbach, 0.05 mm; EPANET needs a junction)."""
+    half = length / 2.0
+    body = (f"[JUNCTIONS]\nJ1 0 0\n[RESERVOIRS]\nR1 {h1}\nR2 {h2}\n[PIPES]\n"
+            f"P1 R1 J1 {half} {diameter * 1000} 0.05 0 Open\n"
+            f"P2 J1 R2 {half} {diameter * 1000} 0.05 0 Open\n")
     return hydronet.load(write_inp(tmp_path, "two_reservoirs", body), wave_speed=1000.0)
 
 
 def test_flow_establishment_follows_the_rigid_column_law(tmp_path):
-    """R1 - 5 m of DN100 - R2 at dt 10 ms (one segment would need the wave speed doubled:
-    lumped). R1's head steps up by 1 m: the column accelerates as
-    I dQ/dt = ΔH - R Q|Q| (I = L/(gA)), whose answer is
-    Q(t) = Q∞ tanh(t/τ + artanh(Q0/Q∞)), Q∞ = sqrt(ΔH/R), τ = I/sqrt(ΔH R)
-    (Wylie & Streeter 1993, §1.5, establishment of flow). Backward Euler's error is first
-    order, about dt/(2τ) of the change at most (τ = 0.37 s here: 1.4 %); the test allows
-    2 % of Q∞ - Q0 and 0.1 % of Q∞ at the end, once the flow has settled."""
+    """R1 - 2 × 2.5 m of DN100 - R2 at dt 10 ms (one segment would need the wave speed
+    quadrupled: both lumped). R1's head steps up by 1 m: the column accelerates as
+    I dQ/dt = ΔH - R Q|Q| (I = L/(gA) of the 5 m, R the two pipes' steady R), whose
+    answer is Q(t) = Q∞ tanh(t/τ + artanh(Q0/Q∞)), Q∞ = sqrt(ΔH/R), τ = I/sqrt(ΔH R)
+    (Wylie & Streeter 1993, §1.5, establishment of flow; the junction's compliance,
+    3.9e-7 m², takes a negligible flow). Backward Euler's error is first order, about
+    dt/(2τ) of the change at most; the test allows 2 % of Q∞ - Q0 and 0.1 % of Q∞ at the
+    end, once the flow has settled."""
     net = _two_reservoirs(tmp_path)
-    sim = hydronet.Transient(net, dt=0.01, duration=3.0, allow_coarse=True)
+    sim = hydronet.Transient(net, dt=0.01, duration=8.0, allow_coarse=True)
     sim.reservoir_step("R1", at=0.5, delta=1.0)
     res = sim.run()
     sp = res.stats["short_pipes"]
-    assert sp["lumped"] == {"pipes": 1, "length_m": 5.0}
-    assert sp["lumped_pipes"] == ["P1"]
+    assert sp["lumped"] == {"pipes": 2, "length_m": 5.0}
+    assert sp["lumped_pipes"] == ["P1", "P2"]
     assert res.stats["n_points"] == 0  # no pipe left on the grid
     q = res.flow["P1"]
     q0 = float(q.iloc[0])
     state = hydronet.steady(net)
-    r = (101.0 - 100.0) / (q0 * abs(q0))  # the pipe's R from its steady loss, as assembled
+    r = (101.0 - 100.0) / (q0 * abs(q0))  # the pipes' R from their steady loss, as assembled
     assert q0 == pytest.approx(float(state.flow["P1"]), rel=1e-12)
     dh = 2.0
     q_inf = math.sqrt(dh / r)
@@ -63,28 +66,32 @@ def test_flow_establishment_follows_the_rigid_column_law(tmp_path):
     assert error.max() < 0.02 * (q_inf - q0), error.max() / (q_inf - q0)
     assert abs(q.iloc[-1] - q_inf) < 1e-3 * q_inf
     assert (res.flow_end["P1"] == q).all()  # one flow through a rigid column
-    # its envelope is its end nodes'
-    assert res.pipe_envelope.at["P1", "head_max"] == pytest.approx(101.0)
-    assert res.pipe_envelope.at["P1", "head_min"] == pytest.approx(100.0)
+    # its envelope is its end nodes': R1 (held at 101 m, then 102 m) and J1
+    env = res.pipe_envelope
+    assert env.at["P1", "head_max"] == pytest.approx(102.0)
+    assert env.at["P1", "x_head_max"] == 0.0
+    assert env.at["P1", "head_min"] == pytest.approx(res.envelope.at["J1", "head_min"])
+    assert list(env.index) == ["P1", "P2"]
 
 
 def test_surge_tank_mass_oscillation_period(tmp_path):
-    """R1 - 5 m of DN200 (lumped at dt 10 ms) - tank T1 of 0.5 m diameter, frictionless,
-    at rest (the tank's level at the reservoir's head). R1 steps up by 1 m at 0.1 s: the
+    """R1 - 2 × 2.5 m of DN200 (lumped at dt 10 ms) - tank T1 of 0.5 m diameter,
+    frictionless, at rest (the tank's level at the reservoir's head; EPANET needs the
+    junction between the pipes). R1 steps up by 1 m at 0.1 s: the
     level oscillates about the new head with the period 2π sqrt(L A_s/(g A)) = 11.2 s
     (Wylie & Streeter 1993, ch. 10, frictionless mass oscillation; the column's compliance,
     7.7e-7 m² at the tank, is 4e-6 of its plan area). Backward Euler changes the period
     by a relative (ω dt)²/3 = 1e-5; the crossings are interpolated between steps: the test
     allows 0.2 %; the amplitude 1 m is kept within 5 % over the first period (backward
     Euler's damping, (1 + (ω dt)²)^(-T/(2 dt)) = 0.983)."""
-    body = ("[RESERVOIRS]\nR1 100\n[TANKS]\nT1 90 10 0 20 500 0\n[PIPES]\n"
-            "P1 R1 T1 5 200 0.05 0 Open\n")
+    body = ("[JUNCTIONS]\nJ1 95 0\n[RESERVOIRS]\nR1 100\n[TANKS]\nT1 90 10 0 20 0.5 0\n"
+            "[PIPES]\nP1 R1 J1 2.5 200 0.05 0 Open\nP2 J1 T1 2.5 200 0.05 0 Open\n")
     net = hydronet.load(write_inp(tmp_path, "surge_tank", body), wave_speed=1000.0)
     sim = hydronet.Transient(net, dt=0.01, duration=25.0, allow_coarse=True,
                              friction="none")
     sim.reservoir_step("R1", at=0.1, delta=1.0)
     res = sim.run()
-    assert res.stats["short_pipes"]["lumped_pipes"] == ["P1"]
+    assert res.stats["short_pipes"]["lumped_pipes"] == ["P1", "P2"]
     level = res.head["T1"] - 101.0
     t = level.index.to_numpy()
     y = level.to_numpy()
