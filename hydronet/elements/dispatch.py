@@ -111,8 +111,9 @@ def rows(d, dt, q, alpha, hu_now, hd_now, hu_given, hd_given, devices):
     devices_type = devices.type
     closed = devices_cv[d] == 1 and devices_cvs[d] == 0
     if devices_type[d] == RIGID:  # a lumped pipe: k its friction, inert its inertance
-        f, fu, fd, fq = rigid_column.flow_row(q, devices.q_prev[d], hu_now, hd_now,
-                                              devices_k[d], devices.inert[d], dt)
+        f, fu, fd, fq = rigid_column.flow_row(q, devices.q_prev[d], devices.q_prev2[d],
+                                              hu_now, hd_now, devices_k[d],
+                                              devices.inert[d], dt)
         return True, f, fu, fd, fq, 0.0, alpha - devices_alpha[d], 0.0, 1.0, 0.0, 0.0
     if devices_type[d] == TURBINE:
         f, fu, fd, fq, fa, g, gq, ga, gu, gd = turbine.rows(
@@ -175,6 +176,7 @@ def commit(d, devices, heads):
         devices_beta[d] = pump.pump_torque(devices_alpha[d], devices_Q[d] / devices_QR[d],
                                            devices_suter_wb, devices_tab[d])[0]
     elif devices_type[d] == RIGID:
+        devices.q_prev2[d] = devices.q_prev[d]
         devices.q_prev[d] = devices_Q[d]
     elif devices_type[d] == TURBINE:
         devices_beta[d] = turbine.torque(devices_alpha[d], heads[devices.nu[d]],

@@ -89,6 +89,10 @@ class Model:
     device_index: dict[str, int] = field(default_factory=dict)
     pipe_index: dict[str, int] = field(default_factory=dict)  # pipes on the grid
     lumped_pipes: list[str] = field(default_factory=list)  # pipes lumped as rigid columns
+    lumped_sections: dict[str, list[int]] = field(default_factory=dict)  # their sections'
+    #                        device indices, start to end (the first has the pipe's id)
+    lumped_nodes: dict[str, np.ndarray] = field(default_factory=dict)  # the engine nodes
+    #                        along each, its start node to its end node
     #                        (devices of the pipe's own id, elements.rigid_column)
 
 
@@ -132,8 +136,15 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     cv_pipes = list(open_table.index[is_cv])
     inline = list(open_table.index[is_inline])
     n_base = len(net.nodes)
+    # lumped pipes (``Grid.lumped``): a chain of M rigid-column sections each, M the pipe's
+    # best segment count, joined at virtual nodes <pipe>#n1 ... <pipe>#n(M-1)
+    lumped = np.zeros(len(open_pipes), bool) if grid.lumped is None else \
+        grid.lumped.reindex(open_pipes).to_numpy(dtype=bool)
+    sections = np.where(lumped, grid.segments.reindex(open_pipes).to_numpy(), 0)
+    inner_ids = [f"{open_pipes[i]}#n{k}" for i in np.flatnonzero(lumped)
+                 for k in range(1, int(sections[i]))]
     node_ids = [*net.nodes.index, *(f"{p}#cv" for p in cv_pipes),
-                *(f"{p}#valve" for p in inline)]
+                *(f"{p}#valve" for p in inline), *inner_ids]
     nidx = {n: i for i, n in enumerate(node_ids)}
     n_nodes = len(node_ids)
 
@@ -149,8 +160,6 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     p_nd[is_inline] = inline_node
     pipe_nodes = {pid: (node_ids[u], node_ids[v])
                   for pid, u, v in zip(open_pipes, p_nu, p_nd, strict=True)}
-    lumped = np.zeros(npipe, bool) if grid.lumped is None else \
-        grid.lumped.reindex(open_pipes).to_numpy(dtype=bool)
     grid_law.check_pipes(open_table["length"], open_table["wave_speed"],
                          open_table["diameter"])
     seg = grid.segments.reindex(open_pipes).to_numpy()
@@ -214,12 +223,27 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     n_S = np.zeros(n_nodes)
     np.add.at(n_S, e_nu, 1.0 / e_B)
     np.add.at(n_S, e_nd, 1.0 / e_B)
-    n_cap = np.zeros(n_nodes)  # the lumped pipes' compliance, half at each end
+    # the lumped pipes' sections: nodes along each (its ends and virtual nodes between,
+    # elevation and steady head linear along it), each section's compliance half at each
+    # of its ends
+    n_cap = np.zeros(n_nodes)
     wave_speed = open_table["wave_speed"].to_numpy(dtype=float)
+    zs_l, ze_l = _pipe_end_elevations(n_z, n_type == K.RESERVOIR, start_i, end_i)
+    ladders = {}  # pipe -> engine nodes along it, start to end
+    next_inner = n_base + len(cv_pipes) + len(inline)
     for i in np.flatnonzero(lumped):
-        half = 0.5 * rigid_law.compliance(float(length[i]), float(d[i]), float(wave_speed[i]))
-        n_cap[p_nu[i]] += half
-        n_cap[p_nd[i]] += half
+        m = int(sections[i])
+        inner = np.arange(next_inner, next_inner + m - 1)
+        next_inner += m - 1
+        along_pipe = np.arange(1, m) / m
+        n_z[inner] = zs_l[i] + (ze_l[i] - zs_l[i]) * along_pipe
+        n_H[inner] = hs[i] + (he[i] - hs[i]) * along_pipe
+        chain = np.concatenate([[p_nu[i]], inner, [p_nd[i]]]).astype(np.int64)
+        ladders[open_pipes[i]] = chain
+        half = 0.5 * rigid_law.compliance(float(length[i]) / m, float(d[i]),
+                                          float(wave_speed[i]))
+        np.add.at(n_cap, chain[:-1], half)
+        np.add.at(n_cap, chain[1:], half)
 
     # ---- devices: valves, pumps, check valves of CV pipes
     dev = _Devices()
@@ -304,10 +328,16 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
                 cv=1, cvs=1 if q_pipe[i] > 0.0 else 0, kfull=k_full, koff=-k_full, k=0.0,
                 ctime=card.params["closing_time_s"] if card is not None else 0.0)
 
-    for i in np.flatnonzero(lumped):  # rigid columns: the pipe's own id, its flow and R
-        dev.add(open_pipes[i], open_pipes[i], RIGID, int(p_nu[i]), int(p_nd[i]),
-                q=float(q_pipe[i]), k=float(p_R[i]),
-                inert=rigid_law.inertance(float(length[i]), float(d[i])))
+    lumped_sections = {}  # pipe -> its sections' device indices, start to end
+    for i in np.flatnonzero(lumped):  # rigid columns: the first has the pipe's own id
+        pid, m = open_pipes[i], int(sections[i])
+        chain = ladders[pid]
+        inert = rigid_law.inertance(float(length[i]) / m, float(d[i]))
+        lumped_sections[pid] = list(range(len(dev.ids), len(dev.ids) + m))
+        for k in range(m):
+            dev.add(pid if k == 0 else f"{pid}#c{k + 1}", pid, RIGID, int(chain[k]),
+                    int(chain[k + 1]), q=float(q_pipe[i]), k=float(p_R[i]) / m,
+                    inert=inert)
 
     # ---- demands: close the steady continuity exactly
     inflow = np.zeros(n_nodes)  # summed in link order, each link's start then its end
@@ -385,7 +415,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         d_tau=np.array(dev.tau0, dtype=float),
         chart=np.concatenate(dev.charts) if dev.charts else np.zeros(2),
         d_inert=np.array(dev.inert, dtype=float), d_qprev=np.array(dev.q, dtype=float),
-        n_cap=n_cap,
+        d_qprev2=np.array(dev.q, dtype=float), n_cap=n_cap, n_hstart=n_H.copy(),
+        n_hback=n_H.copy(),
     )
     arrays["c_size"] = int(c_size)
     arrays.update(_extended_arrays(net, grid, moc_pipes, flows, arrays, friction, cavitation,
@@ -401,6 +432,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     model.device_index = device_index
     model.pipe_index = {p: i for i, p in enumerate(moc_pipes)}
     model.lumped_pipes = [open_pipes[i] for i in np.flatnonzero(lumped)]
+    model.lumped_sections = lumped_sections
+    model.lumped_nodes = ladders
     return model
 
 _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
@@ -412,7 +445,8 @@ _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
                   area="n_area", h_lo="n_hlo", h_hi="n_hhi", lim="n_lim", spill="n_spill",
                   n_top="n_ntop", n_bottom="n_nbot", admit="n_admit", air="n_air",
                   air_new="n_air_new", air_max="n_air_max", cluster="n_cluster", H="n_H",
-                  Cn="n_Cn", out="n_out", qx="n_qx", cap="n_cap"),
+                  Cn="n_Cn", out="n_out", qx="n_qx", cap="n_cap", h_start="n_hstart",
+                  h_back="n_hback"),
     "envelopes": dict(h_max="e_max", h_min="e_min", step_max="e_tmax", step_min="e_tmin"),
     "devices": dict(type="d_type", nu="d_nu", nd="d_nd", lu="d_lu", ld="d_ld",
                     kfull="d_kfull", koff="d_koff", tau0="d_tau0", tau_sched="d_tau_s",
@@ -421,7 +455,7 @@ _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
                     alpha_set="d_alpha_set", speed_sched="d_speed_s", trip_t="d_trip_t",
                     tripped="d_tripped", kspeed="d_kspeed", tab="d_tab", suter_wh="wh",
                     suter_wb="wb", pilot="d_pilot", tau="d_tau", chart="chart",
-                    inert="d_inert", q_prev="d_qprev"),
+                    inert="d_inert", q_prev="d_qprev", q_prev2="d_qprev2"),
     "pilots": dict(par="pilot_par", z="pilot_z", side="pilot_side"),
     "clusters": dict(noff="c_noff", nodes="c_nodes", doff="c_doff", devs="c_devs",
                      size="c_size"),

@@ -49,6 +49,7 @@ from hydronet.elements.junction import (
     tank_admitting,
     tank_limited,
 )
+from hydronet.elements.rigid_column import rate
 from hydronet.elements.unsteady_friction import brunone_loss
 from hydronet.elements.valve import resistance
 from hydronet.transient.controls import first_fired
@@ -417,8 +418,10 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     come from its kind (``elements.dispatch.rows``). Returns True on convergence.
     With a cavity model: a junction pinned at vapour (DVCM, nv[g, NV_FIX]) is held at its
     vapour head; a DGCM junction's free gas adds (C3/(H - H_v) - E)/(ψ dt) to its
-    continuity. A junction with a surge device loses the device's flow; its head is kept
-    within the bracket [sd_lo, sd_hi] its residual's signs give (a relief valve's flow is
+    continuity. A junction with lumped pipes' compliance (``Nodes.cap``, rigid-column
+    devices, ``elements.rigid_column``) stores cap dH/dt (BDF2, ``rigid_column.rate``).
+    A junction with a surge device loses the device's flow; its head is kept within the
+    bracket [sd_lo, sd_hi] its residual's signs give (a relief valve's flow is
     convex, then concave in the head: plain Newton steps can cycle).
     A pocket (``_find_pockets``: junctions that store nothing, cut off from the rest by
     shut devices) has no head of its own: its first node takes the head ``cut_off_head``
@@ -531,8 +534,8 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                     f[i] = nodes_Cn[g] - nodes_S[g] * h - nodes_qd[g] - qo - nodes_qx[g]
                     a[i, i] = -nodes_S[g] - dqo
                     if nodes_cap[g] > 0.0:  # lumped pipes' compliance (rigid_column)
-                        f[i] -= nodes_cap[g] * (h - nodes_H[g]) / dt
-                        a[i, i] -= nodes_cap[g] / dt
+                        f[i] -= nodes_cap[g] * rate(h, nodes_H[g], nodes.h_back[g], dt)
+                        a[i, i] -= 1.5 * nodes_cap[g] / dt
                     if surge_at_node[g] >= 0:
                         m = surge_at_node[g]
                         qs, dqs = dispatch.surge_flow(surge_kind[m], h, surge_par[m],
@@ -908,6 +911,9 @@ def _inputs(t, nodes, devices, sc):
             nodes_Hres[i] = schedule_value(nodes_Hres_sched[i], t, sc_off, sc_t, sc_v)
         nodes_Cn[i] = 0.0
         nodes_qx[i] = 0.0
+        if nodes.cap[i] > 0.0:  # a lumped pipe's node: its heads of the last two steps
+            nodes.h_back[i] = nodes.h_start[i]
+            nodes.h_start[i] = nodes.H[i]
     for d in range(devices_type.shape[0]):
         if devices_tau_sched[d] >= 0:
             devices_tau[d] = schedule_value(devices_tau_sched[d], t, sc_off, sc_t, sc_v)

@@ -152,11 +152,12 @@ class Results:
         flow = flow[order]
         flow_end = pd.DataFrame(rec.Qe, index=times, columns=recording.pipe_ids)
         lumped = set(getattr(model, "lumped_pipes", ()))
-        if lumped:  # a rigid column's flow is the same at both ends
-            cols = [j for j, d in enumerate(recording.dev_ids) if d in lumped]
-            flow_end = pd.concat([flow_end, pd.DataFrame(
-                rec.Qd[:, cols], index=times, columns=[recording.dev_ids[j] for j in cols])],
-                axis=1)
+        if lumped:  # a lumped pipe's flow at its end: its last section's
+            at = {d: j for j, d in enumerate(recording.dev_ids)}
+            ids = [d for d in recording.dev_ids if d in lumped]
+            cols = [at[model.device_ids[model.lumped_sections[d][-1]]] for d in ids]
+            flow_end = pd.concat([flow_end, pd.DataFrame(rec.Qd[:, cols], index=times,
+                                                         columns=ids)], axis=1)
             flow_end = flow_end[[lid for lid in (sim._record_links or net.links)
                                  if lid in flow_end.columns]]
         turbines = getattr(model, "turbines", {})
@@ -511,18 +512,17 @@ def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.Dat
     env["cavity_max"] = model.models.nv[idx, K.NV_MAX]
     env["t_vapour"] = model.models.nv_t[idx] * dt
     lumped = list(getattr(model, "lumped_pipes", ()))
-    if lumped:  # a lumped pipe's cavities are its end nodes'
+    if lumped:  # a lumped pipe's cavities are those of the nodes along it
         full = pipe_env
         pipe_env = full.loc[[p for p in full.index if p in model.pipe_index]].copy()
-        j = model_indices(model.device_index, lumped)
-        nu, nd = model.devices.nu[j], model.devices.nd[j]
-        cm_u, cm_d = model.models.nv[nu, K.NV_MAX], model.models.nv[nd, K.NV_MAX]
-        tv_u, tv_d = model.models.nv_t[nu] * dt, model.models.nv_t[nd] * dt
-        length = net.pipes["length"].loc[lumped].to_numpy(dtype=float)
-        full.loc[lumped, "cavity_max"] = np.maximum(cm_u, cm_d)
-        full.loc[lumped, "x_cavity_max"] = np.where(cm_d > cm_u, length, 0.0)
-        full.loc[lumped, "t_vapour"] = np.maximum(tv_u, tv_d)
-        full.loc[lumped, "x_t_vapour"] = np.where(tv_d > tv_u, length, 0.0)
+        for p in lumped:
+            chain = model.lumped_nodes[p]
+            x = np.arange(len(chain)) * (float(net.pipes.at[p, "length"]) / (len(chain) - 1))
+            vol, steps = model.models.nv[chain, K.NV_MAX], model.models.nv_t[chain]
+            full.loc[p, "cavity_max"] = vol.max()
+            full.loc[p, "x_cavity_max"] = x[int(np.argmax(vol))]
+            full.loc[p, "t_vapour"] = steps.max() * dt
+            full.loc[p, "x_t_vapour"] = x[int(np.argmax(steps))]
         if len(pipe_env):
             _cavity_envelopes_on_grid(net, model, dt, pipe_env)
             for column in ("cavity_max", "x_cavity_max", "t_vapour", "x_t_vapour"):
@@ -621,28 +621,30 @@ def _pipe_envelope(net, model) -> pd.DataFrame:
 
 
 def _lumped_envelope(net, model, ids: list[str]) -> pd.DataFrame:
-    """The envelope of each lumped pipe (a rigid column, ``elements.rigid_column``): the
-    extremes of its two end nodes (the engine's, so a check valve's or inline valve's
-    virtual node where the pipe has one), x 0 at its start node and its length at its end;
-    pressures with the pipes' end elevations (``_end_elevations``)."""
-    dev = model.devices
-    j = model_indices(model.device_index, ids)
-    nu, nd = dev.nu[j], dev.nd[j]
+    """The envelope of each lumped pipe (rigid-column sections, ``elements.rigid_column``)
+    over the engine nodes along it (its end nodes, a check valve's or inline valve's
+    virtual node where it has one, and the nodes between its sections), the first such
+    node where each extreme occurred; x [m from its start] k L/M at the k-th of its M + 1
+    nodes, pressures with elevations linear between the pipe's end elevations
+    (``_end_elevations``)."""
     hmax, hmin = model.envelopes.h_max, model.envelopes.h_min
     zs, ze = _end_elevations(net, ids)
     length = net.pipes["length"].loc[ids].to_numpy(dtype=float)
-
-    def pick(start, end, larger):
-        at_end = end > start if larger else end < start
-        return np.where(at_end, end, start), np.where(at_end, length, 0.0)
-
-    head_max, x_hmax = pick(hmax[nu], hmax[nd], True)
-    head_min, x_hmin = pick(hmin[nu], hmin[nd], False)
-    p_max, x_pmax = pick(hmax[nu] - zs, hmax[nd] - ze, True)
-    p_min, x_pmin = pick(hmin[nu] - zs, hmin[nd] - ze, False)
-    return pd.DataFrame(dict(head_max=head_max, head_min=head_min, pressure_max=p_max,
-                             pressure_min=p_min, x_head_max=x_hmax, x_head_min=x_hmin,
-                             x_pressure_max=x_pmax, x_pressure_min=x_pmin),
+    rows = []
+    for p, z0, z1, L in zip(ids, zs, ze, length, strict=True):
+        chain = model.lumped_nodes[p]
+        m = len(chain) - 1
+        x = np.arange(m + 1) * (L / m)
+        x[-1] = L
+        z = z0 + (z1 - z0) * x / L
+        up, down = hmax[chain], hmin[chain]
+        k = [int(np.argmax(up)), int(np.argmin(down)), int(np.argmax(up - z)),
+             int(np.argmin(down - z))]
+        rows.append((up[k[0]], down[k[1]], up[k[2]] - z[k[2]], down[k[3]] - z[k[3]],
+                     x[k[0]], x[k[1]], x[k[2]], x[k[3]]))
+    return pd.DataFrame(rows, columns=["head_max", "head_min", "pressure_max",
+                                       "pressure_min", "x_head_max", "x_head_min",
+                                       "x_pressure_max", "x_pressure_min"],
                         index=pd.Index(ids, name="id"))
 
 

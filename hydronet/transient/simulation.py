@@ -924,6 +924,8 @@ class Transient:
                                       tolerance=self.grid.tolerance,
                                       **self.grid.treatments(self.net.pipes["length"]),
                                       lumped_pipes=list(model.lumped_pipes),
+                                      lumped_sections=sum(
+                                          map(len, model.lumped_sections.values())),
                                       largest_cluster=_largest_cluster(model)),
                      demand_correction_m3s=model.demand_correction,
                      pump_speed_epanet_vs_model=model.pump_speed,
@@ -1352,6 +1354,8 @@ class Transient:
         links = net.links if self._record_links is None else self._record_links
         pipes = [lid for lid in links if lid in model.pipe_index]
         devs = [lid for lid in links if lid in model.device_index]
+        devs += [model.device_ids[model.lumped_sections[lid][-1]] for lid in devs
+                 if len(model.lumped_sections.get(lid, ())) > 1]  # flow at their end
         dropped = set(model.dropped_pipes)
         closed = [lid for lid in links if lid in dropped]
         rows = n_steps // self.record_every + 1

@@ -91,6 +91,8 @@ class Nodes(NamedTuple):
     qx: np.ndarray  # side flow out of the node from dynamic devices this step [m³/s]
     cap: np.ndarray  # storage of the lumped pipes' compliance at the node, Σ g A L/(2 a²)
     #                  [m²] (junctions; a tank's is in its area), 0 elsewhere
+    h_start: np.ndarray  # a node with cap: its head at the step's start [m]
+    h_back: np.ndarray  # a node with cap: its head at the previous step's start [m] (BDF2)
 
 
 class Envelopes(NamedTuple):
@@ -138,6 +140,7 @@ class Devices(NamedTuple):
     #                    a turbine's offset in it is its ``tab``
     inert: np.ndarray  # rigid column (a lumped pipe): inertance L/(g A) [s²/m²], else 0
     q_prev: np.ndarray  # rigid column: its flow at the step's start [m³/s]
+    q_prev2: np.ndarray  # rigid column: its flow a step earlier [m³/s] (BDF2)
 
 
 class Pilots(NamedTuple):
