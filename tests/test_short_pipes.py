@@ -39,9 +39,10 @@ def test_flow_establishment_follows_the_rigid_column_law(tmp_path):
     I dQ/dt = ΔH - R Q|Q| (I = L/(gA) of the 5 m, R the two pipes' steady R), whose
     answer is Q(t) = Q∞ tanh(t/τ + artanh(Q0/Q∞)), Q∞ = sqrt(ΔH/R), τ = I/sqrt(ΔH R)
     (Wylie & Streeter 1993, §1.5, establishment of flow; the junction's compliance,
-    3.9e-7 m², takes a negligible flow). Backward Euler's error is first order, about
-    dt/(2τ) of the change at most; the test allows 2 % of Q∞ - Q0 and 0.1 % of Q∞ at the
-    end, once the flow has settled."""
+    3.9e-7 m², takes a negligible flow). The head jumps within one step, so the start of
+    the acceleration is known to dt/2: (dt/2)/τ = 0.3 % of the change (τ = 1.7 s); BDF2's
+    own error is second order, (dt/τ)² ≈ 4e-5. The test allows 1 % of Q∞ - Q0 (0.54 %
+    measured) and 0.1 % of Q∞ at the end, once the flow has settled."""
     net = _two_reservoirs(tmp_path)
     sim = hydronet.Transient(net, dt=0.01, duration=8.0, allow_coarse=True)
     sim.reservoir_step("R1", at=0.5, delta=1.0)
@@ -63,7 +64,7 @@ def test_flow_establishment_follows_the_rigid_column_law(tmp_path):
     after = t > 0.0
     exact = q_inf * np.tanh(t[after] / tau + math.atanh(q0 / q_inf))
     error = np.abs(q.to_numpy()[after] - exact)
-    assert error.max() < 0.02 * (q_inf - q0), error.max() / (q_inf - q0)
+    assert error.max() < 0.01 * (q_inf - q0), error.max() / (q_inf - q0)
     assert abs(q.iloc[-1] - q_inf) < 1e-3 * q_inf
     assert (res.flow_end["P1"] == q).all()  # one flow through a rigid column
     # its envelope is its end nodes': R1 (held at 101 m, then 102 m) and J1
@@ -80,10 +81,11 @@ def test_surge_tank_mass_oscillation_period(tmp_path):
     junction between the pipes). R1 steps up by 1 m at 0.1 s: the
     level oscillates about the new head with the period 2π sqrt(L A_s/(g A)) = 11.2 s
     (Wylie & Streeter 1993, ch. 10, frictionless mass oscillation; the column's compliance,
-    7.7e-7 m² at the tank, is 4e-6 of its plan area). Backward Euler changes the period
-    by a relative (ω dt)²/3 = 1e-5; the crossings are interpolated between steps: the test
-    allows 0.2 %; the amplitude 1 m is kept within 5 % over the first period (backward
-    Euler's damping, (1 + (ω dt)²)^(-T/(2 dt)) = 0.983)."""
+    7.7e-7 m² at the tank, is 4e-6 of its plan area). BDF2 changes the period by a
+    relative O((ω dt)²) = 3e-5 (ω dt = 0.0056) and hardly damps it; the crossings are
+    interpolated between steps: the test allows 0.1 % (9e-6 measured); the amplitude 1 m
+    within 1 % over the first period (0.44 % measured: the junction's own fast mode, damped,
+    takes a little of the energy the step puts in)."""
     body = ("[JUNCTIONS]\nJ1 95 0\n[RESERVOIRS]\nR1 100\n[TANKS]\nT1 90 10 0 20 0.5 0\n"
             "[PIPES]\nP1 R1 J1 2.5 200 0.05 0 Open\nP2 J1 T1 2.5 200 0.05 0 Open\n")
     net = hydronet.load(write_inp(tmp_path, "surge_tank", body), wave_speed=1000.0)
@@ -101,19 +103,19 @@ def test_surge_tank_mass_oscillation_period(tmp_path):
     area, tank_area = math.pi * 0.2**2 / 4.0, math.pi * 0.5**2 / 4.0
     expected = 2.0 * math.pi * math.sqrt(5.0 * tank_area / (G * area))
     assert len(period) >= 1
-    assert period[0] == pytest.approx(expected, rel=2e-3)
+    assert period[0] == pytest.approx(expected, rel=1e-3)
     first = (t > 0.1) & (t < 0.1 + expected)
-    assert -y[first].min() == pytest.approx(1.0, rel=0.05)
-    assert y[first].max() == pytest.approx(1.0, rel=0.05)
+    assert -y[first].min() == pytest.approx(1.0, rel=0.01)
+    assert y[first].max() == pytest.approx(1.0, rel=0.01)
 
 
 def test_compliance_half_at_each_end(tmp_path):
     """R1 - 5 m of DN100 (lumped at dt 10 ms) - dead-end junction J1. R1 steps up by 1 m:
-    once the column's own mode has died out (backward Euler damps it) J1 stands at the new
-    head and the volume that passed through the column is the compliance of the pipe's far
-    half, (g A L / (2 a²)) ΔH (continuity ∂H/∂t + (a²/(gA)) ∂Q/∂x = 0 integrated over the
-    half at J1; the half at the reservoir is fed by the reservoir). Backward Euler keeps
-    the node's volume exactly: the test allows 1e-6 of it."""
+    once the column's own mode has died out (BDF2 damps it) J1 stands at the new head and
+    the volume that passed through the column is the compliance of the pipe's far half,
+    (g A L / (2 a²)) ΔH (continuity ∂H/∂t + (a²/(gA)) ∂Q/∂x = 0 integrated over the half
+    at J1; the half at the reservoir is fed by the reservoir). BDF2's storage terms sum
+    to cap (H_end - H_start) exactly once the heads are steady: the test allows 1e-6."""
     body = ("[JUNCTIONS]\nJ1 0 0\n[RESERVOIRS]\nR1 100\n[PIPES]\n"
             "P1 R1 J1 5 100 0.05 0 Open\n")
     net = hydronet.load(write_inp(tmp_path, "dead_end", body), wave_speed=1000.0)
@@ -122,7 +124,7 @@ def test_compliance_half_at_each_end(tmp_path):
     res = sim.run()
     q = res.flow["P1"].to_numpy()
     assert res.head["J1"].iloc[-1] == pytest.approx(101.0, abs=1e-6)
-    volume = float(q[1:].sum() * 0.01)  # backward Euler: each step's flow over its step
+    volume = float(q[1:].sum() * 0.01)  # each step's flow over its step
     half = 0.5 * G * (math.pi * 0.1**2 / 4.0) * 5.0 / 1000.0**2
     assert half == pytest.approx(0.5 * rigid_column.compliance(5.0, 0.1, 1000.0))
     assert volume == pytest.approx(half * 1.0, rel=1e-6)
@@ -186,3 +188,56 @@ def test_short_pipes_option_is_checked(tmp_path):
     net = hydronet.load(valve_line(tmp_path))
     with pytest.raises(hydronet.InputError, match="short_pipes must be one of"):
         hydronet.Transient(net, duration=1.0, short_pipes="merge")
+
+
+def _envelope_errors(net, pumps, duration, dt_fine):
+    """Largest |Δ head_max|, |Δ head_min| over the nodes [m] of the automatic dt's
+    envelope against ``dt_fine``'s (no pipe beyond ±5 % there: nothing lumped), with the
+    treatment and without, and the surge (max over nodes of |h - h0| on the fine grid)."""
+    state = hydronet.steady(net)
+
+    def envelope(**options):
+        sim = hydronet.Transient(net, duration=duration, steady_state=state, **options)
+        for pump in pumps:
+            sim.trip_pump(pump, at=0.1)
+        res = sim.record(nodes=[], links=[]).run()
+        return res.envelope, res.stats["short_pipes"]
+
+    fine, fine_stats = envelope(dt=dt_fine, short_pipes="adjust")
+    assert fine_stats["beyond_tolerance"]["pipes"] == 0
+    h0 = fine["head_initial"]
+    surge = float(np.maximum(fine["head_max"] - h0, h0 - fine["head_min"]).max())
+    errors = {}
+    for mode in ("lump", "adjust"):
+        env, stats = envelope(short_pipes=mode)
+        errors[mode] = max(float((env["head_max"] - fine["head_max"]).abs().max()),
+                           float((env["head_min"] - fine["head_min"]).abs().max()))
+        errors[mode + "_stats"] = stats
+    return errors, surge
+
+
+def test_net3_pump_trip_envelope_matches_a_fine_grid(net3):
+    """Net3, pump 335 trips at 0.1 s, 2 s: at the automatic dt (2.6 ms; pipes 275, 330 and
+    333 lumped, 11 m) every node's head envelope is within 0.5 m (or 2 % of the
+    surge) of a run at dt = 0.254 ms, the two shortest pipes' travel time, at which every
+    pipe's wave speed is within 0.1 % (issue 13's criterion). Measured in a 5 s run:
+    < 1 mm with the treatment; the same automatic dt with the three pipes' wave speeds
+    adjusted instead (-90 % to +14 %) is off by 0.11 m at node 60."""
+    errors, surge = _envelope_errors(net3, ["335"], 2.0, 0.000254)
+    assert errors["lump_stats"]["lumped"]["pipes"] == 3
+    assert errors["adjust_stats"]["beyond_tolerance"]["pipes"] == 3
+    assert errors["lump"] < max(0.5, 0.02 * surge)
+    assert errors["lump"] < errors["adjust"]
+
+
+def test_ky10_pump_trip_envelope_matches_a_fine_grid(ky10):
+    """ky10, every running pump trips at 0.1 s, 1 s: at the automatic dt (1.78 ms; 68 pipes
+    lumped) every node's head envelope is within 0.5 m (or 2 % of the surge) of a run at
+    dt = 0.3086 ms (half the shortest pipe's travel time: every pipe within ±4.7 %, none
+    lumped). Measured in a 3 s run (surge 58.8 m): 0.69 m with the treatment, 0.52 m with
+    the 68 pipes' wave speeds adjusted instead (-65 % to +45 %), both at J-649, whose pipe
+    is on the grid; the fine run costs 1.2 M points."""
+    running = [p for p in ky10.pumps.index if hydronet.steady(ky10).flow[p] > 0.0]
+    errors, surge = _envelope_errors(ky10, running, 1.0, 0.0003086)
+    assert errors["lump_stats"]["lumped"]["pipes"] == 68
+    assert errors["lump"] < max(0.5, 0.02 * surge), (errors["lump"], surge)
