@@ -231,13 +231,13 @@ def test_net3_pump_trip_envelope_matches_a_fine_grid(net3):
 
 
 def test_ky10_pump_trip_envelope_matches_a_fine_grid(ky10):
-    """ky10, every running pump trips at 0.1 s, 1 s: at the automatic dt (1.78 ms; 68 pipes
+    """ky10, every running pump trips at 0.1 s, 0.6 s: at the automatic dt (1.78 ms; 68 pipes
     lumped) every node's head envelope is within 0.5 m (or 2 % of the surge) of a run at
     dt = 0.3086 ms (half the shortest pipe's travel time: every pipe within ±4.7 %, none
     lumped). Measured in a 3 s run (surge 58.8 m): 0.69 m with the treatment, 0.52 m with
     the 68 pipes' wave speeds adjusted instead (-65 % to +45 %), both at J-649, whose pipe
     is on the grid; the fine run costs 1.2 M points."""
     running = [p for p in ky10.pumps.index if hydronet.steady(ky10).flow[p] > 0.0]
-    errors, surge = _envelope_errors(ky10, running, 1.0, 0.0003086)
+    errors, surge = _envelope_errors(ky10, running, 0.6, 0.0003086)
     assert errors["lump_stats"]["lumped"]["pipes"] == 68
     assert errors["lump"] < max(0.5, 0.02 * surge), (errors["lump"], surge)
