@@ -4,8 +4,9 @@ With Courant number 1 every pipe gets N = max(1, round(L / (a dt))) segments and
 speed is adjusted to a' = L / (N dt) (Wylie & Streeter 1993, §3.5). Short pipes do not
 force a tiny global dt. With ``lump=True`` (the transient's default, ``short_pipes='lump'``)
 a pipe whose best N still adjusts its wave speed beyond the tolerance is not put on the
-grid at all: it is *lumped*, a rigid column between its end nodes with its compliance at
-them (``hydronet.elements.rigid_column``), solved with the device clusters. With
+grid at all: it is *lumped*, N rigid-column sections between its end nodes with their
+compliance at their nodes (``hydronet.elements.rigid_column``), solved with the device
+clusters. With
 ``lump=False`` it keeps its N and the larger adjustment; every adjustment is reported.
 
 The automatic time step (:func:`choose_dt`) is the largest dt that meets all of

@@ -100,12 +100,13 @@ class Transient:
         network's length.
     short_pipes : {'lump', 'adjust'}
         What becomes of a pipe too short for the grid (its wave speed beyond
-        ``wave_speed_tolerance``): 'lump' (default) makes it a rigid column between its
-        end nodes, its inertance and friction solved with the device clusters, its
-        compliance g A L / a² put half at each end node (``elements.rigid_column``);
-        'adjust' keeps it on the grid with its wave speed adjusted to whole segments
-        (the behaviour of earlier versions). ``stats['short_pipes']`` gives the pipes and
-        length of each treatment.
+        ``wave_speed_tolerance``): 'lump' (default) cuts it into its best number of
+        segments N, each a rigid column (its inertance and friction solved with the
+        device clusters, its compliance g A L / a² half at each of its end nodes,
+        ``elements.rigid_column``), joined at virtual nodes; 'adjust' keeps it on the
+        grid with its wave speed adjusted to whole segments (the behaviour of earlier
+        versions). ``stats['short_pipes']`` gives the pipes and length of each treatment,
+        the sections and the largest device cluster (its dense Newton's unknowns).
     pump_check_valves : bool
         Give every pump a discharge check valve (EPANET's pumps cannot run backwards).
     record_every : int
