@@ -202,10 +202,11 @@ def _parser() -> argparse.ArgumentParser:
                           "[limits] table (the sidecar's schema; without FILE: the "
                           "sidecar's own); prints the verdict and the worst rows, writes "
                           "acceptance.csv, exits with status 4 on a violation")
-    surge.add_argument("--short-pipes", choices=("lump", "adjust"), default="lump",
+    surge.add_argument("--short-pipes", choices=("lump", "adjust"), default="adjust",
                        help="pipes too short for the grid (wave speed beyond the tolerance "
-                            "at their best segment count): 'lump' them as rigid columns "
-                            "(default) or 'adjust' their wave speed")
+                            "at their best segment count): 'adjust' their wave speed "
+                            "(default) or 'lump' them as rigid-column sections (no wave "
+                            "speed changed, but a slower run)")
     surge.add_argument("--wave-speed-tolerance", type=float, default=0.05, metavar="FRACTION",
                        help="largest wave-speed adjustment |a'/a - 1| kept on the grid "
                             "(default 0.05)")
@@ -357,7 +358,7 @@ def _info(args) -> int:
     junctions = net.nodes.index[net.nodes["type"] == "junction"]
     print(f"  steady: total demand {state.demand[junctions].sum() * 1000:.1f} L/s, "
           f"pressure {p[junctions].min():.1f}–{p[junctions].max():.1f} m")
-    grid = make_grid(net.pipes["length"], net.pipes["wave_speed"], args.dt, lump=True)
+    grid = make_grid(net.pipes["length"], net.pipes["wave_speed"], args.dt)
     print("  grid: " + grid.report())
     return 0
 

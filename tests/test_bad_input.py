@@ -97,6 +97,14 @@ def test_dt_beyond_shortest_pipe_is_reported(tmp_path):
         res = sim.run()
     assert res.stats["max_wave_speed_adjustment"] == pytest.approx(1 - 100.0 / 0.5 / 1200.0)
     assert res.stats["pipes_beyond_tolerance"] == ["P1"]
+    # with the short-pipe treatment it is lumped instead, and reported so
+    sim = hydronet.Transient(net, dt=0.5, duration=5.0, allow_coarse=True,
+                             short_pipes="lump")
+    with pytest.warns(UserWarning, match=r"1 pipes lumped .*P1 \(-83\.3 %\)"):
+        res = sim.run()
+    assert res.stats["max_wave_speed_adjustment"] == 0.0
+    assert res.stats["pipes_beyond_tolerance"] == []
+    assert res.stats["short_pipes"]["lumped_pipes"] == ["P1"]
 
 
 def test_unknown_ids(sim):

@@ -44,7 +44,8 @@ def test_flow_establishment_follows_the_rigid_column_law(tmp_path):
     own error is second order, (dt/τ)² ≈ 4e-5. The test allows 1 % of Q∞ - Q0 (0.54 %
     measured) and 0.1 % of Q∞ at the end, once the flow has settled."""
     net = _two_reservoirs(tmp_path)
-    sim = hydronet.Transient(net, dt=0.01, duration=8.0, allow_coarse=True)
+    sim = hydronet.Transient(net, dt=0.01, duration=8.0, allow_coarse=True,
+                             short_pipes="lump")
     sim.reservoir_step("R1", at=0.5, delta=1.0)
     res = sim.run()
     sp = res.stats["short_pipes"]
@@ -90,7 +91,7 @@ def test_surge_tank_mass_oscillation_period(tmp_path):
             "[PIPES]\nP1 R1 J1 2.5 200 0.05 0 Open\nP2 J1 T1 2.5 200 0.05 0 Open\n")
     net = hydronet.load(write_inp(tmp_path, "surge_tank", body), wave_speed=1000.0)
     sim = hydronet.Transient(net, dt=0.01, duration=25.0, allow_coarse=True,
-                             friction="none")
+                             friction="none", short_pipes="lump")
     sim.reservoir_step("R1", at=0.1, delta=1.0)
     res = sim.run()
     assert res.stats["short_pipes"]["lumped_pipes"] == ["P1", "P2"]
@@ -119,7 +120,8 @@ def test_compliance_half_at_each_end(tmp_path):
     body = ("[JUNCTIONS]\nJ1 0 0\n[RESERVOIRS]\nR1 100\n[PIPES]\n"
             "P1 R1 J1 5 100 0.05 0 Open\n")
     net = hydronet.load(write_inp(tmp_path, "dead_end", body), wave_speed=1000.0)
-    sim = hydronet.Transient(net, dt=0.01, duration=3.0, allow_coarse=True)
+    sim = hydronet.Transient(net, dt=0.01, duration=3.0, allow_coarse=True,
+                             short_pipes="lump")
     sim.reservoir_step("R1", at=0.1, delta=1.0)
     res = sim.run()
     q = res.flow["P1"].to_numpy()

@@ -2,12 +2,12 @@
 
 With Courant number 1 every pipe gets N = max(1, round(L / (a dt))) segments and its wave
 speed is adjusted to a' = L / (N dt) (Wylie & Streeter 1993, §3.5). Short pipes do not
-force a tiny global dt. With ``lump=True`` (the transient's default, ``short_pipes='lump'``)
-a pipe whose best N still adjusts its wave speed beyond the tolerance is not put on the
-grid at all: it is *lumped*, N rigid-column sections between its end nodes with their
+force a tiny global dt. With ``lump=True`` (the transient's ``short_pipes='lump'``) a
+pipe whose best N still adjusts its wave speed beyond the tolerance is not put on the grid
+at all: it is *lumped*, N rigid-column sections between its end nodes with their
 compliance at their nodes (``hydronet.elements.rigid_column``), solved with the device
-clusters. With
-``lump=False`` it keeps its N and the larger adjustment; every adjustment is reported.
+clusters. With ``lump=False`` (the default) it keeps its N and the larger adjustment;
+every adjustment is reported.
 
 The automatic time step (:func:`choose_dt`) is the largest dt that meets all of
 
@@ -145,10 +145,14 @@ class Grid:
         """One paragraph on the grid, naming the pipes beyond the tolerance."""
         text = (f"dt = {self.dt * 1000:.4g} ms, {self.n_points} points; largest wave-speed "
                 f"adjustment {self.max_adjustment * 100:.2f} %")
-        n_lumped = len(self.lumped_pipes)
-        if n_lumped:
-            text += (f"; {n_lumped} pipes lumped as rigid columns (their best segment count "
-                     f"would adjust the wave speed beyond ±{self.tolerance * 100:.0f} %)")
+        lumped = self.lumped_pipes
+        if len(lumped):
+            adj = self.adjustment[lumped]
+            adj = adj.reindex(adj.abs().sort_values(ascending=False).index)
+            worst = ", ".join(f"{pid} ({v * 100:+.1f} %)" for pid, v in adj.head(5).items())
+            text += (f"; {len(lumped)} pipes lumped as rigid columns, their best segment "
+                     f"count adjusting the wave speed beyond ±{self.tolerance * 100:.0f} %: "
+                     f"{worst}" + (" …" if len(lumped) > 5 else ""))
         ex = self.exceeding
         if len(ex):
             worst = ", ".join(f"{pid} ({v * 100:+.1f} %)" for pid, v in ex.head(5).items())
