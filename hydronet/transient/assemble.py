@@ -93,7 +93,6 @@ class Model:
     #                        device indices, start to end (the first has the pipe's id)
     lumped_nodes: dict[str, np.ndarray] = field(default_factory=dict)  # the engine nodes
     #                        along each, its start node to its end node
-    #                        (devices of the pipe's own id, elements.rigid_column)
 
 
 def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "fixed",
