@@ -157,11 +157,11 @@ def test_stats_count_pipes_and_length_of_each_treatment(net3):
     length = net3.pipes["length"]
     lump = grid_law.make_grid(length, net3.pipes["wave_speed"], 0.005, lump=True)
     adjust = grid_law.make_grid(length, net3.pipes["wave_speed"], 0.005)
-    t = lump.treatments(length)
-    assert t["moc_exact"]["pipes"] + t["moc_adjusted"]["pipes"] + t["lumped"]["pipes"] == \
-        len(length)
+    t = lump.treatments(length, closed=["330"])
+    assert t["moc_exact"]["pipes"] + t["moc_adjusted"]["pipes"] + t["lumped"]["pipes"] + \
+        t["closed"]["pipes"] == len(length)
     total = t["moc_exact"]["length_m"] + t["moc_adjusted"]["length_m"] + \
-        t["lumped"]["length_m"]
+        t["lumped"]["length_m"] + t["closed"]["length_m"]
     assert total == pytest.approx(float(length.sum()))
     assert t["beyond_tolerance"]["pipes"] == 0
     assert sorted(lump.lumped_pipes) == sorted(adjust.exceeding.index)
@@ -219,15 +219,18 @@ def _envelope_errors(net, pumps, duration, dt_fine):
 
 
 def test_net3_pump_trip_envelope_matches_a_fine_grid(net3):
-    """Net3, pump 335 trips at 0.1 s, 2 s: at the automatic dt (2.6 ms; pipes 275, 330 and
-    333 lumped, 11 m) every node's head envelope is within 0.5 m (or 2 % of the
+    """Net3, pump 335 trips at 0.1 s, 2 s: at the automatic dt (2.6 ms; pipes 275 and 333
+    lumped, 330 too short as well but closed) every node's head envelope is within 0.5 m
+    (or 2 % of the
     surge) of a run at dt = 0.254 ms, the two shortest pipes' travel time, at which every
     pipe's wave speed is within 0.1 % (issue 13's criterion). Measured in a 5 s run:
-    < 1 mm with the treatment; the same automatic dt with the three pipes' wave speeds
-    adjusted instead (-90 % to +14 %) is off by 0.11 m at node 60."""
+    < 1 mm with the treatment; the same automatic dt with the two pipes' wave speeds
+    adjusted instead (-90 % and +14 %) is off by 0.11 m at node 60."""
     errors, surge = _envelope_errors(net3, ["335"], 2.0, 0.000254)
-    assert errors["lump_stats"]["lumped"]["pipes"] == 3
-    assert errors["adjust_stats"]["beyond_tolerance"]["pipes"] == 3
+    assert errors["lump_stats"]["lumped"]["pipes"] == 2
+    assert errors["lump_stats"]["lumped_pipes"] == ["275", "333"]
+    assert errors["lump_stats"]["closed"]["pipes"] == 1  # pipe 330
+    assert errors["adjust_stats"]["beyond_tolerance"]["pipes"] == 2
     assert errors["lump"] < max(0.5, 0.02 * surge)
     assert errors["lump"] < errors["adjust"]
 

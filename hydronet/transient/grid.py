@@ -125,21 +125,25 @@ class Grid:
         big = adj[adj.abs() > self.tolerance]
         return big.reindex(big.abs().sort_values(ascending=False).index)
 
-    def treatments(self, length: pd.Series) -> dict:
+    def treatments(self, length: pd.Series, closed=()) -> dict:
         """How many pipes and what length [m] each treatment covers: ``moc_exact`` (on the
         grid, |a'/a - 1| ≤ EXACT_ADJUSTMENT), ``moc_adjusted`` (on the grid, adjusted
         beyond that; within the tolerance when lumping, else possibly beyond it, see
-        ``beyond_tolerance``) and ``lumped`` (rigid columns)."""
+        ``beyond_tolerance``), ``lumped`` (rigid columns) and ``closed`` (the pipes
+        ``closed`` at t = 0, held shut, in none of the others)."""
         adj = self.adjustment.abs()
         lumped = np.zeros(len(adj), bool) if self.lumped is None else \
             self.lumped.reindex(adj.index).to_numpy()
-        exact = (adj.to_numpy() <= EXACT_ADJUSTMENT) & ~lumped
-        adjusted = ~exact & ~lumped
+        shut = adj.index.isin(list(closed))
+        lumped = lumped & ~shut
+        exact = (adj.to_numpy() <= EXACT_ADJUSTMENT) & ~lumped & ~shut
+        adjusted = ~exact & ~lumped & ~shut
         beyond = adjusted & (adj.to_numpy() > self.tolerance)
         L = length.reindex(adj.index).to_numpy(dtype=float)
         return {name: dict(pipes=int(mask.sum()), length_m=float(L[mask].sum()))
                 for name, mask in (("moc_exact", exact), ("moc_adjusted", adjusted),
-                                   ("beyond_tolerance", beyond), ("lumped", lumped))}
+                                   ("beyond_tolerance", beyond), ("lumped", lumped),
+                                   ("closed", shut))}
 
     def report(self) -> str:
         """One paragraph on the grid, naming the pipes beyond the tolerance."""

@@ -924,7 +924,8 @@ class Transient:
                      pipes_beyond_tolerance=list(self.grid.exceeding.index),
                      short_pipes=dict(treatment=self.short_pipes,
                                       tolerance=self.grid.tolerance,
-                                      **self.grid.treatments(self.net.pipes["length"]),
+                                      **self.grid.treatments(self.net.pipes["length"],
+                                                             model.dropped_pipes),
                                       lumped_pipes=list(model.lumped_pipes),
                                       lumped_sections=sum(
                                           map(len, model.lumped_sections.values())),
