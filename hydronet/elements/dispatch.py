@@ -16,6 +16,7 @@ from hydronet.elements import (
     air_vessel,
     pump,
     relief_valve,
+    rigid_column,
     surge_anticipator,
     surge_tank,
     turbine,
@@ -29,6 +30,7 @@ from hydronet.elements.registry import (
     PILOT,
     PUMP,
     RELIEF_VALVE,
+    RIGID,
     SURGE_ANTICIPATOR,
     SURGE_TANK,
     TURBINE,
@@ -126,6 +128,9 @@ def cluster_rows(devs, nn, dt, x, given, out, devices):
     devices_tau = devices.tau
     devices_tripped = devices.tripped
     devices_type = devices.type
+    devices_inert = devices.inert
+    devices_q_prev = devices.q_prev
+    devices_q_prev2 = devices.q_prev2
     nd = devs.shape[0]
     for j in range(nd):
         d = devs[j]
@@ -136,7 +141,14 @@ def cluster_rows(devs, nn, dt, x, given, out, devices):
         closed = devices_cv[d] == 1 and devices_cvs[d] == 0
         gu = 0.0
         gd = 0.0
-        if devices_type[d] == TURBINE:
+        if devices_type[d] == RIGID:  # a lumped pipe: k its friction, inert its inertance
+            f, fu, fd, fq = rigid_column.flow_row(q, devices_q_prev[d], devices_q_prev2[d],
+                                                  hu, hd, devices_k[d], devices_inert[d], dt)
+            fa = 0.0
+            g = alpha - devices_alpha[d]
+            gq = 0.0
+            ga = 1.0
+        elif devices_type[d] == TURBINE:
             f, fu, fd, fq, fa, g, gq, ga, gu, gd = turbine.rows(
                 q, alpha, hu, hd, devices_tau[d], devices_tripped[d] == 1,
                 devices_alpha[d], devices_beta[d], devices_alpha_set[d], devices_QR[d],
@@ -199,7 +211,8 @@ def reopen(d, devices):
 def commit(devices, heads):
     """Every device's state after the step (``heads``: the engine nodes' heads [m]): a
     tripped pump's torque at its new speed, a turbine's at its new speed and head (the
-    loop here for the reason :func:`pre_step` gives)."""
+    loop here for the reason :func:`pre_step` gives), a rigid column's flow as the
+    next step's start."""
     devices_Q = devices.Q
     devices_QR = devices.QR
     devices_alpha = devices.alpha
@@ -213,11 +226,16 @@ def commit(devices, heads):
     devices_tau = devices.tau
     devices_HR = devices.HR
     devices_chart = devices.chart
+    devices_q_prev = devices.q_prev
+    devices_q_prev2 = devices.q_prev2
     for d in range(devices_type.shape[0]):
         if devices_type[d] == PUMP and devices_tripped[d] == 1:
             devices_beta[d] = pump.pump_torque(devices_alpha[d],
                                                devices_Q[d] / devices_QR[d],
                                                devices_suter_wb, devices_tab[d])[0]
+        elif devices_type[d] == RIGID:
+            devices_q_prev2[d] = devices_q_prev[d]
+            devices_q_prev[d] = devices_Q[d]
         elif devices_type[d] == TURBINE:
             devices_beta[d] = turbine.torque(devices_alpha[d], heads[devices_nu[d]],
                                              heads[devices_nd[d]], devices_tau[d],

@@ -76,6 +76,7 @@ from hydronet.elements.registry import (
     QUASI_STEADY,
     WEIGHTING,
 )
+from hydronet.elements.rigid_column import rate
 from hydronet.elements.valve import resistance
 from hydronet.transient.controls import first_fired
 from hydronet.transient.state import INACTIVE, JUNCTION, RESERVOIR, TANK
@@ -215,12 +216,14 @@ def scratch_for(size, n_nodes, z):
 
 
 @njit(cache=True, inline="always")
-def _pipeless(g, cmode, nodes_type, nodes_S, surge_at_node, nv):
-    """True if junction ``g`` stores nothing: no pipe, no surge device, no cavity.
+def _pipeless(g, cmode, nodes_type, nodes_S, nodes_cap, surge_at_node, nv):
+    """True if junction ``g`` stores nothing: no pipe, no lumped pipe's compliance, no
+    surge device, no cavity.
 
     (Arrays, not the engine's families: a family passed to a function is reference-counted
     field by field on every call, and this runs per node per pass.)"""
-    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0:
+    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0 or \
+            nodes_cap[g] > 0.0:
         return False
     if cmode == DVCM and nv[g, NV_FIX] > 0.0:
         return False
@@ -237,7 +240,8 @@ def _pocket(g, nodes, surge, devices):
     nodes_S = nodes.S
     nodes_type = nodes.type
     surge_at_node = surge.at_node
-    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0:
+    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0 or \
+            nodes.cap[g] > 0.0:
         return False
     for d in range(devices_type.shape[0]):
         if (devices_nu[d] == g or devices_nd[d] == g) and not dispatch.is_shut(d, devices):
@@ -258,6 +262,7 @@ def _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
     devices_ld = devices.ld
     devices_lu = devices.lu
     nodes_S = nodes.S
+    nodes_cap = nodes.cap
     nodes_type = nodes.type
     surge_at_node = surge.at_node
     n0 = cl_noff[c]
@@ -267,7 +272,8 @@ def _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
     any_pipeless = False
     for i in range(nn):
         group[i] = -1
-        if _pipeless(cl_nodes[n0 + i], cmode, nodes_type, nodes_S, surge_at_node, nv):
+        if _pipeless(cl_nodes[n0 + i], cmode, nodes_type, nodes_S, nodes_cap, surge_at_node,
+                     nv):
             group[i] = i
             any_pipeless = True
     if not any_pipeless:
@@ -445,8 +451,10 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     come from its kind (``elements.dispatch.cluster_rows``). Returns True on convergence.
     With a cavity model: a junction pinned at vapour (DVCM, nv[g, NV_FIX]) is held at its
     vapour head; a DGCM junction's free gas adds (C3/(H - H_v) - E)/(ψ dt) to its
-    continuity. A junction with a surge device loses the device's flow; its head is kept
-    within the bracket [sd_lo, sd_hi] its residual's signs give (a relief valve's flow is
+    continuity. A junction with lumped pipes' compliance (``Nodes.cap``, rigid-column
+    devices, ``elements.rigid_column``) stores cap dH/dt (BDF2, ``rigid_column.rate``).
+    A junction with a surge device loses the device's flow; its head is kept within the
+    bracket [sd_lo, sd_hi] its residual's signs give (a relief valve's flow is
     convex, then concave in the head: plain Newton steps can cycle).
     A pocket (``_find_pockets``: junctions that store nothing, cut off from the rest by
     shut devices) has no head of its own: its first node takes the head ``cut_off_head``
@@ -481,6 +489,7 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     nodes_qx = nodes.qx
     nodes_type = nodes.type
     nodes_z = nodes.z
+    nodes_cap = nodes.cap
     s_a = s.a
     s_f = s.f
     s_group = s.group
@@ -562,6 +571,9 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                     qo, dqo = orifice(h - nodes_z[g], nodes_ko[g])
                     f[i] = nodes_Cn[g] - nodes_S[g] * h - nodes_qd[g] - qo - nodes_qx[g]
                     a[i, i] = -nodes_S[g] - dqo
+                    if nodes_cap[g] > 0.0:  # lumped pipes' compliance (rigid_column)
+                        f[i] -= nodes_cap[g] * rate(h, nodes_H[g], nodes.h_back[g], dt)
+                        a[i, i] -= 1.5 * nodes_cap[g] / dt
                     if surge_at_node[g] >= 0:
                         m = surge_at_node[g]
                         qs, dqs = dispatch.surge_flow(surge_kind[m], h, surge_par[m],
@@ -919,6 +931,10 @@ def _inputs(t, nodes, devices, sc):
     devices_tau_sched = devices.tau_sched
     devices_type = devices.type
     nodes_Cn = nodes.Cn
+    nodes_H = nodes.H
+    nodes_cap = nodes.cap
+    nodes_h_back = nodes.h_back
+    nodes_h_start = nodes.h_start
     nodes_Hres = nodes.Hres
     nodes_Hres_sched = nodes.Hres_sched
     nodes_ko = nodes.ko
@@ -941,6 +957,9 @@ def _inputs(t, nodes, devices, sc):
             nodes_Hres[i] = schedule_value(nodes_Hres_sched[i], t, sc_off, sc_t, sc_v)
         nodes_Cn[i] = 0.0
         nodes_qx[i] = 0.0
+        if nodes_cap[i] > 0.0:  # a lumped pipe's node: its heads of the last two steps
+            nodes_h_back[i] = nodes_h_start[i]
+            nodes_h_start[i] = nodes_H[i]
     for d in range(devices_type.shape[0]):
         if devices_tau_sched[d] >= 0:
             devices_tau[d] = schedule_value(devices_tau_sched[d], t, sc_off, sc_t, sc_v)

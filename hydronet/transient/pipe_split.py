@@ -52,7 +52,7 @@ OTHER_FIELDS = frozenset({  # name no pipe or node (pumps, turbines, settings, t
     "_choice", "_grid_key", "_watch_every", "_inp_unsupported", "_inp_notes", "events",
     "net", "duration", "allow_coarse", "wave_speed_tolerance", "demand_model", "friction",
     "cavitation", "temperature", "gas_fraction", "cavity_psi", "pump_check_valves",
-    "record_every", "start_at", "use_controls"})
+    "record_every", "start_at", "use_controls", "short_pipes"})
 
 
 def _named_nodes(sim) -> list[str]:
@@ -140,7 +140,8 @@ def run(sim, split: pipe_points.Split, progress: bool = False):
     pipes = split.net.pipes
     if sim._given_dt:
         inner._grid = grid_law.make_grid(pipes["length"], pipes["wave_speed"], sim._grid.dt,
-                                         sim.wave_speed_tolerance)
+                                         sim.wave_speed_tolerance,
+                                         lump=sim.short_pipes == "lump")
         problem = grid_law.coarse_grid_problem(inner._grid, pipes["length"],
                                                pipes["wave_speed"])
         if problem and not sim.allow_coarse:

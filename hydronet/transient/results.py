@@ -151,6 +151,15 @@ class Results:
         order = [lid for lid in (sim._record_links or net.links) if lid in flow.columns]
         flow = flow[order]
         flow_end = pd.DataFrame(rec.Qe, index=times, columns=recording.pipe_ids)
+        lumped = set(getattr(model, "lumped_pipes", ()))
+        if lumped:  # a lumped pipe's flow at its end: its last section's
+            at = {d: j for j, d in enumerate(recording.dev_ids)}
+            ids = [d for d in recording.dev_ids if d in lumped]
+            cols = [at[model.device_ids[model.lumped_sections[d][-1]]] for d in ids]
+            flow_end = pd.concat([flow_end, pd.DataFrame(rec.Qd[:, cols], index=times,
+                                                         columns=ids)], axis=1)
+            flow_end = flow_end[[lid for lid in (sim._record_links or net.links)
+                                 if lid in flow_end.columns]]
         turbines = getattr(model, "turbines", {})
         pumps = [j for j, d in enumerate(recording.dev_ids)
                  if d in net.pumps.index or d in turbines]
@@ -502,6 +511,30 @@ def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.Dat
     idx = model_indices(model.node_index, net.nodes.index)
     env["cavity_max"] = model.models.nv[idx, K.NV_MAX]
     env["t_vapour"] = model.models.nv_t[idx] * dt
+    lumped = list(getattr(model, "lumped_pipes", ()))
+    if lumped:  # a lumped pipe's cavities are those of the nodes along it
+        full = pipe_env
+        pipe_env = full.loc[[p for p in full.index if p in model.pipe_index]].copy()
+        for p in lumped:
+            chain = model.lumped_nodes[p]
+            x = np.arange(len(chain)) * (float(net.pipes.at[p, "length"]) / (len(chain) - 1))
+            vol, steps = model.models.nv[chain, K.NV_MAX], model.models.nv_t[chain]
+            full.loc[p, "cavity_max"] = vol.max()
+            full.loc[p, "x_cavity_max"] = x[int(np.argmax(vol))]
+            full.loc[p, "t_vapour"] = steps.max() * dt
+            full.loc[p, "x_t_vapour"] = x[int(np.argmax(steps))]
+        if len(pipe_env):
+            _cavity_envelopes_on_grid(net, model, dt, pipe_env)
+            for column in ("cavity_max", "x_cavity_max", "t_vapour", "x_t_vapour"):
+                full.loc[pipe_env.index, column] = pipe_env[column]
+        return
+    _cavity_envelopes_on_grid(net, model, dt, pipe_env)
+
+
+def _cavity_envelopes_on_grid(net, model, dt: float, pipe_env: pd.DataFrame) -> None:
+    """:func:`_cavity_envelopes` of the pipes on the grid (``pipe_env``'s rows)."""
+    from hydronet.transient import kernels as K
+
     rows = model_indices(model.pipe_index, pipe_env.index)
     off = model.pipes.off
     k0, k1 = off[rows], off[rows + 1]
@@ -575,7 +608,48 @@ def _end_elevations(net, ids) -> tuple[np.ndarray, np.ndarray]:
 
 def _pipe_envelope(net, model) -> pd.DataFrame:
     """Per pipe, over all its points: the head and pressure extremes and where [m from
-    its start] each occurred (the first such point)."""
+    its start] each occurred (the first such point); a lumped pipe's over its two end
+    nodes (``_lumped_envelope``), the pipes in the network's order."""
+    env = _grid_pipe_envelope(net, model)
+    lumped = list(getattr(model, "lumped_pipes", ()))
+    if not lumped:
+        return env
+    both = pd.concat([env, _lumped_envelope(net, model, lumped)]) if len(env) else \
+        _lumped_envelope(net, model, lumped)
+    order = [p for p in net.pipes.index if p in both.index]
+    return both.loc[order]
+
+
+def _lumped_envelope(net, model, ids: list[str]) -> pd.DataFrame:
+    """The envelope of each lumped pipe (rigid-column sections, ``elements.rigid_column``)
+    over the engine nodes along it (its end nodes, a check valve's or inline valve's
+    virtual node where it has one, and the nodes between its sections), the first such
+    node where each extreme occurred; x [m from its start] k L/M at the k-th of its M + 1
+    nodes, pressures with elevations linear between the pipe's end elevations
+    (``_end_elevations``)."""
+    hmax, hmin = model.envelopes.h_max, model.envelopes.h_min
+    zs, ze = _end_elevations(net, ids)
+    length = net.pipes["length"].loc[ids].to_numpy(dtype=float)
+    rows = []
+    for p, z0, z1, L in zip(ids, zs, ze, length, strict=True):
+        chain = model.lumped_nodes[p]
+        m = len(chain) - 1
+        x = np.arange(m + 1) * (L / m)
+        x[-1] = L
+        z = z0 + (z1 - z0) * x / L
+        up, down = hmax[chain], hmin[chain]
+        k = [int(np.argmax(up)), int(np.argmin(down)), int(np.argmax(up - z)),
+             int(np.argmin(down - z))]
+        rows.append((up[k[0]], down[k[1]], up[k[2]] - z[k[2]], down[k[3]] - z[k[3]],
+                     x[k[0]], x[k[1]], x[k[2]], x[k[3]]))
+    return pd.DataFrame(rows, columns=["head_max", "head_min", "pressure_max",
+                                       "pressure_min", "x_head_max", "x_head_min",
+                                       "x_pressure_max", "x_pressure_min"],
+                        index=pd.Index(ids, name="id"))
+
+
+def _grid_pipe_envelope(net, model) -> pd.DataFrame:
+    """:func:`_pipe_envelope` of the pipes on the grid."""
     ids = model.pipe_ids
     if not len(ids):
         env = pd.DataFrame.from_dict({}, orient="index")
