@@ -964,7 +964,8 @@ def _inputs(t, nodes, devices, sc):
         if devices_tau_sched[d] >= 0:
             devices_tau[d] = schedule_value(devices_tau_sched[d], t, sc_off, sc_t, sc_v)
             devices_k[d] = resistance(devices_tau[d], devices_kfull[d], devices_koff[d])
-    dispatch.pre_step(t, devices)  # after the openings: a check valve's disc overrides
+    if devices_type.shape[0] > 0:  # after the openings: a check valve's disc overrides
+        dispatch.pre_step(t, devices)
     for d in range(devices_type.shape[0]):
         if devices_speed_sched[d] >= 0:
             devices_alpha_set[d] = schedule_value(devices_speed_sched[d], t, sc_off, sc_t,
@@ -1136,6 +1137,8 @@ def advance(step0, n_steps, dt, e, err):
     p_off = pipes_off
     n_nodes = nodes_type.shape[0]
     n_pipes = p_off.shape[0] - 1
+    n_clusters = e_clusters.noff.shape[0] - 1
+    n_devices = devices.type.shape[0]
     s = scratch_for(e_clusters.size, n_nodes, e_pilots.z)
     H = pts_H
     Q = pts_Q
@@ -1184,7 +1187,10 @@ def advance(step0, n_steps, dt, e, err):
                              models_w_yu, pt, models_pt_t)
         # 3. nodes
         _pipe_nodes(dt, nodes, models, e_surge)
-        c = _solve_clusters(t, dt, nodes, devices, e_clusters, e_surge, models, e_pilots, s)
+        c = -1
+        if n_clusters > 0:  # (a family handed over costs its reference counts: not for none)
+            c = _solve_clusters(t, dt, nodes, devices, e_clusters, e_surge, models, e_pilots,
+                                s)
         if c >= 0:
             err[0] = NO_CONVERGENCE
             err[1] = step
@@ -1193,7 +1199,8 @@ def advance(step0, n_steps, dt, e, err):
                 H[:] = Ha
                 Q[:] = Qa
             return NO_CONVERGENCE
-        dispatch.commit(devices, nodes_H)
+        if n_devices > 0:
+            dispatch.commit(devices, nodes_H)
         sg = e_surge
         for m in range(sg.kind.shape[0]):
             dispatch.surge_commit(sg.kind[m], nodes_H[sg.node[m]], sg.par[m], sg.st[m], dt)
