@@ -335,17 +335,12 @@ def _given_heads(c, cmode, cl, nodes, nv, h_cut, given):
 
 @njit(cache=True, inline="always")
 def _tank_row(i, g, h, dt, nodes, f, a):
-    """Tank ``g``'s row (cluster node ``i``) in :func:`solve_cluster` at head ``h`` [m]:
-    its continuity with storage; at its top (``Nodes.lim`` 1) its head held there (the
-    overflow takes what its continuity leaves); at its bottom (-1) its continuity with the
-    level held at ``h_lo`` (outlet shut); admitting air (-2) its head held at ``h_lo``
-    (the air takes what its continuity leaves; ``tank_admitting``: the admitted air is
-    storage below the bottom)."""
+    """Tank ``g``'s continuity row (cluster node ``i``) in :func:`solve_cluster` at head
+    ``h`` [m], with storage; at its bottom (``Nodes.lim`` -1) with the level held at
+    ``h_lo`` (outlet shut). A tank held at its top (1) or admitting air (-2) has its head
+    given instead (:func:`_given_heads`: the overflow or the air takes what its continuity
+    leaves; ``tank_admitting``: the admitted air is storage below the bottom)."""
     nodes_lim = nodes.lim
-    if nodes_lim[g] == 1 or nodes_lim[g] == -2:
-        f[i] = h - (nodes.h_hi[g] if nodes_lim[g] == 1 else nodes.h_lo[g])
-        a[i, i] = 1.0
-        return
     level = max(nodes.H[g], nodes.h_lo[g])
     if nodes_lim[g] == -1:
         f[i] = nodes.Cn[g] - nodes.S[g] * h - nodes.area[g] * (nodes.h_lo[g] - level) / dt \
@@ -481,7 +476,6 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     models_par = models.par
     nodes_Cn = nodes.Cn
     nodes_H = nodes.H
-    nodes_Hres = nodes.Hres
     nodes_S = nodes.S
     nodes_ko = nodes.ko
     nodes_out = nodes.out
@@ -490,6 +484,7 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     nodes_type = nodes.type
     nodes_z = nodes.z
     nodes_cap = nodes.cap
+    nodes_h_back = nodes.h_back
     s_a = s.a
     s_f = s.f
     s_group = s.group
@@ -556,23 +551,17 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                 g = cl_nodes[n0 + i]
                 h = x[i]
                 kind = nodes_type[g]
-                if kind == RESERVOIR:
-                    f[i] = h - nodes_Hres[g]
-                    a[i, i] = 1.0
+                if not np.isnan(given[i]):  # held (_given_heads): a reservoir, a tank at
+                    f[i] = h - given[i]  # its top or admitting air, a pinned cavity, a
+                    a[i, i] = 1.0  #       pocket cut off (its devices carry no flow)
                 elif kind == TANK:
                     _tank_row(i, g, h, dt, nodes, f, a)
-                elif cmode == DVCM and nv[g, NV_FIX] > 0.0:
-                    f[i] = h - nv[g, NV_HV]
-                    a[i, i] = 1.0
-                elif not np.isnan(h_cut[i]):  # cut off: its devices carry no flow
-                    f[i] = h - h_cut[i]
-                    a[i, i] = 1.0
                 else:
                     qo, dqo = orifice(h - nodes_z[g], nodes_ko[g])
                     f[i] = nodes_Cn[g] - nodes_S[g] * h - nodes_qd[g] - qo - nodes_qx[g]
                     a[i, i] = -nodes_S[g] - dqo
                     if nodes_cap[g] > 0.0:  # lumped pipes' compliance (rigid_column)
-                        f[i] -= nodes_cap[g] * rate(h, nodes_H[g], nodes.h_back[g], dt)
+                        f[i] -= nodes_cap[g] * rate(h, nodes_H[g], nodes_h_back[g], dt)
                         a[i, i] -= 1.5 * nodes_cap[g] / dt
                     if surge_at_node[g] >= 0:
                         m = surge_at_node[g]
