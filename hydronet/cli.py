@@ -210,6 +210,9 @@ def _parser() -> argparse.ArgumentParser:
     surge.add_argument("--wave-speed-tolerance", type=float, default=0.05, metavar="FRACTION",
                        help="largest wave-speed adjustment |a'/a - 1| kept on the grid "
                             "(default 0.05)")
+    surge.add_argument("--threads", type=int, default=None, metavar="N",
+                       help="threads of the interior points' update (default: all of "
+                            "numba's from 50,000 points on, else 1)")
     surge.add_argument("--allow-coarse", action="store_true",
                        help="accept a time step coarser than the network's shortest pipes "
                             "need (their wave speeds are adjusted more)")
@@ -411,7 +414,8 @@ def _surge(args) -> int:
                              record_every=args.record_every, start_at=start,
                              controls=not args.no_controls,
                              short_pipes=args.short_pipes,
-                             wave_speed_tolerance=args.wave_speed_tolerance, **options)
+                             wave_speed_tolerance=args.wave_speed_tolerance,
+                             threads=args.threads, **options)
     if not (args.close or args.open or args.trip or args.burst or args.event
             or sim.timed_controls):
         raise hydronet.InputError("surge needs an event: --close, --open, --trip, --burst or "

@@ -381,6 +381,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     arrays = dict(
         p_off=p_off, p_B=e_B, p_iB=1.0 / e_B, p_R=e_R, p_nu=e_nu, p_nd=e_nd,
         p_CM=np.zeros(len(moc_pipes)), p_CP=np.zeros(len(moc_pipes)),
+        p_chunks=np.zeros(0, np.int64),  # one thread (the run may share them out)
         H=H0, Q=Q0, Hn=H0.copy(), Qn=Q0.copy(), Hmax=H0.copy(), Hmin=H0.copy(),
         n_type=n_type, n_S=n_S, n_z=n_z, n_qd=n_qd, n_qd_s=np.full(n_nodes, -1, np.int64),
         n_ko=n_ko0.copy(), n_ko0=n_ko0, n_ko_s=np.full(n_nodes, -1, np.int64),
@@ -437,7 +438,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
 
 _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
     "pipes": dict(off="p_off", B="p_B", iB="p_iB", R="p_R", nu="p_nu", nd="p_nd", CM="p_CM",
-                  CP="p_CP"),
+                  CP="p_CP", chunks="p_chunks"),
     "points": dict(H="H", Q="Q", Hn="Hn", Qn="Qn", h_max="Hmax", h_min="Hmin"),
     "nodes": dict(type="n_type", S="n_S", z="n_z", qd="n_qd", qd_sched="n_qd_s", ko="n_ko",
                   ko0="n_ko0", ko_sched="n_ko_s", Hres="n_Hres", Hres_sched="n_Hres_s",

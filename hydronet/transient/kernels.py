@@ -37,7 +37,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from hydronet.elements import cavity, dispatch
 from hydronet.elements import pilot_valve as pilot
@@ -148,12 +148,29 @@ def gauss_solve(a, b, n):
 
 @njit(cache=True, fastmath=FAST)
 def pipe_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin):
-    """Advance every pipe's interior points one step (C+ and C- from both neighbours).
+    """Advance every pipe's interior points one step (C+ and C- from both neighbours)."""
+    _interiors_of(0, p_off.shape[0] - 1, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin)
+
+
+@njit(cache=True, fastmath=FAST, parallel=True)
+def pipe_interiors_parallel(chunks, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin):
+    """:func:`pipe_interiors` on numba's threads, a chunk of whole pipes
+    (``chunks[c]`` .. ``chunks[c + 1] - 1``, ``transient.parallel``) per iteration: each
+    point is written by one chunk only, so the result is the serial one to round-off
+    (numba's parallel form may fuse a point's multiply-adds otherwise: 3e-14 m)."""
+    for c in prange(chunks.shape[0] - 1):
+        _interiors_of(chunks[c], chunks[c + 1], p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax,
+                      Hmin)
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def _interiors_of(p0, p1, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin):
+    """The interior points of pipes ``p0`` .. ``p1 - 1`` one step on.
 
     Each pipe's neighbours are taken as shifted slices: LLVM then sees four separate input
     and four output streams and vectorises the loop (about 3x faster than indexing k±1).
     """
-    for p in range(p_off.shape[0] - 1):
+    for p in range(p0, p1):
         b = p_B[p]
         ib = p_iB[p]
         r = p_R[p]
@@ -216,18 +233,15 @@ def scratch_for(size, n_nodes, z):
 
 
 @njit(cache=True, inline="always")
-def _pipeless(g, cmode, nodes_type, nodes_S, nodes_cap, surge_at_node, nv):
-    """True if junction ``g`` stores nothing: no pipe, no lumped pipe's compliance, no
-    surge device, no cavity.
+def _pipeless(kind, s_pipes, cap, surge_device, cavity):
+    """True if a junction stores nothing: of kind ``kind`` JUNCTION, with no pipe
+    (``s_pipes``, Nodes.S, 0), no lumped pipe's compliance (``cap`` 0), no surge device
+    (``surge_device`` < 0) and no cavity (``cavity`` False).
 
-    (Arrays, not the engine's families: a family passed to a function is reference-counted
-    field by field on every call, and this runs per node per pass.)"""
-    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0 or \
-            nodes_cap[g] > 0.0:
-        return False
-    if cmode == DVCM and nv[g, NV_FIX] > 0.0:
-        return False
-    return not (cmode == DGCM and nv[g, NV_C3] > 0.0)
+    (Scalars, not arrays or families: numba reference-counts an array bound to a
+    function's argument on every call, and this runs per node per pass.)"""
+    return kind == JUNCTION and s_pipes == 0.0 and surge_device < 0 and cap <= 0.0 and \
+        not cavity
 
 
 @njit(cache=True, inline="always")
@@ -240,9 +254,8 @@ def _pocket(g, nodes, surge, devices):
     nodes_S = nodes.S
     nodes_type = nodes.type
     surge_at_node = surge.at_node
-    if nodes_type[g] != JUNCTION or nodes_S[g] != 0.0 or surge_at_node[g] >= 0 or \
-            nodes.cap[g] > 0.0:
-        return False
+    if not _pipeless(nodes_type[g], nodes_S[g], nodes.cap[g], surge_at_node[g], False):
+        return False  # (its cavity is not looked at: advance_dynamic has no cavity table)
     for d in range(devices_type.shape[0]):
         if (devices_nu[d] == g or devices_nd[d] == g) and not dispatch.is_shut(d, devices):
             return False
@@ -272,8 +285,10 @@ def _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
     any_pipeless = False
     for i in range(nn):
         group[i] = -1
-        if _pipeless(cl_nodes[n0 + i], cmode, nodes_type, nodes_S, nodes_cap, surge_at_node,
-                     nv):
+        g = cl_nodes[n0 + i]
+        cavity = (cmode == DVCM and nv[g, NV_FIX] > 0.0) or \
+            (cmode == DGCM and nv[g, NV_C3] > 0.0)
+        if _pipeless(nodes_type[g], nodes_S[g], nodes_cap[g], surge_at_node[g], cavity):
             group[i] = i
             any_pipeless = True
     if not any_pipeless:
@@ -1095,6 +1110,7 @@ def advance(step0, n_steps, dt, e, err):
     pipes_CM = pipes.CM
     pipes_CP = pipes.CP
     pipes_R = pipes.R
+    pipes_chunks = pipes.chunks
     pipes_iB = pipes.iB
     pipes_nd = pipes.nd
     pipes_nu = pipes.nu
@@ -1164,9 +1180,13 @@ def advance(step0, n_steps, dt, e, err):
                 pipes_CP[p] = cp
                 nodes_Cn[pipes_nu[p]] -= cm
                 nodes_Cn[pipes_nd[p]] += cp
-            # 2. interior points
-            pipe_interiors(p_off, pipes_B, pipes_iB, pipes_R, Ha, Qa, Hb, Qb, pts_h_max,
-                           pts_h_min)
+            # 2. interior points (on several threads if the run shares them out)
+            if pipes_chunks.shape[0] > 1:
+                pipe_interiors_parallel(pipes_chunks, p_off, pipes_B, pipes_iB, pipes_R, Ha,
+                                        Qa, Hb, Qb, pts_h_max, pts_h_min)
+            else:
+                pipe_interiors(p_off, pipes_B, pipes_iB, pipes_R, Ha, Qa, Hb, Qb, pts_h_max,
+                               pts_h_min)
         else:
             boundary_characteristics_x(fmode, cmode, p_off, pipes_B, pipes_iB, pipes_R,
                                        pipes_nu, pipes_nd, pipes_CM, pipes_CP, nodes_Cn, Ha,

@@ -30,7 +30,7 @@ from hydronet.steady import SteadyState, steady
 from hydronet.transient import controls as control_law
 from hydronet.transient import grid as grid_law
 from hydronet.transient import kernels as K
-from hydronet.transient import plausibility
+from hydronet.transient import parallel, plausibility
 from hydronet.transient import state as engine_state
 from hydronet.transient.acceptance import (
     DEFAULT_TEMPERATURE,
@@ -147,6 +147,12 @@ class Transient:
         Apply the .inp's controls and rules that can act within the run (on node
         pressure, head, tank level or time; :mod:`hydronet.transient.controls`); False
         ignores them (CLI ``--no-controls``). Triggers of :meth:`when` apply either way.
+    threads : int, optional
+        Threads of the interior points' update (:mod:`hydronet.transient.parallel`):
+        None (default) uses numba's threads from 50,000 points on and one thread below;
+        1 always one; n that many (at most ``NUMBA_NUM_THREADS``). The results are the
+        same to round-off; only the quasi-steady update has a parallel form (CLI
+        ``--threads``).
 
     Notes
     -----
@@ -165,7 +171,8 @@ class Transient:
                  cavitation: str | None = None, temperature: float = 20.0,
                  gas_fraction: float = 1.0e-7, cavity_psi: float = 1.0,
                  allow_coarse: bool = False, start_at: str | float | None = None,
-                 controls: bool = True, short_pipes: str = "adjust"):
+                 controls: bool = True, short_pipes: str = "adjust",
+                 threads: int | None = None):
         try:
             duration = float(duration)
         except (TypeError, ValueError):
@@ -183,6 +190,7 @@ class Transient:
         if short_pipes not in SHORT_PIPES:
             raise InputError(f"short_pipes must be one of {SHORT_PIPES}, got {short_pipes!r}")
         self.short_pipes = short_pipes
+        self.threads = parallel.check_threads(threads)
         self._grid: Grid | None = None
         self._choice: DtChoice | None = None
         self._grid_key: int | None = None  # len(self.events) the automatic grid was made for
@@ -735,8 +743,11 @@ class Transient:
                                     self._valve_time, frozenset(
                                         p for p in self.net.pumps.index
                                         if len(self.net.pumps.at[p, "curve"]) > 0))
+        n_threads = parallel.thread_count(self.threads, int(model.pipes.off[-1]))
+        pipes = model.pipes._replace(chunks=parallel.interior_chunks(model.pipes.off,
+                                                                     n_threads))
         engine = engine_state.engine(  # every family of its one type (state.fixed)
-            pipes=model.pipes, points=model.points, nodes=model.nodes,
+            pipes=pipes, points=model.points, nodes=model.nodes,
             envelopes=model.envelopes, devices=model.devices, pilots=model.pilots,
             clusters=model.clusters, schedules=builder.packed(), models=model.models,
             surge=model.surge, recorder=rec.recorder, watch=self._watch_state(model),
@@ -751,21 +762,22 @@ class Transient:
         bar = _progress_bar(n_steps, progress, self.net.name)
         t0 = time.perf_counter()
         done = 0
-        for end in sorted({n_steps * (b + 1) // PROGRESS_BLOCKS
-                           for b in range(PROGRESS_BLOCKS)} - {0}):
-            while done < end:
-                code = K.advance(done, end - done, self.dt, engine, err)
-                if code == K.TRIGGERED:  # a control fired after step err[1]
-                    step = int(err[1]) + 1
-                    bar.update(step - done)
-                    done = step
-                    engine = firing.fire(int(err[2]), done * self.dt, engine)
-                elif code != K.OK:
-                    bar.close()
-                    raise self._failure(model, err)
-                else:
-                    bar.update(end - done)
-                    done = end
+        with parallel.threads_in_use(n_threads):
+            for end in sorted({n_steps * (b + 1) // PROGRESS_BLOCKS
+                               for b in range(PROGRESS_BLOCKS)} - {0}):
+                while done < end:
+                    code = K.advance(done, end - done, self.dt, engine, err)
+                    if code == K.TRIGGERED:  # a control fired after step err[1]
+                        step = int(err[1]) + 1
+                        bar.update(step - done)
+                        done = step
+                        engine = firing.fire(int(err[2]), done * self.dt, engine)
+                    elif code != K.OK:
+                        bar.close()
+                        raise self._failure(model, err)
+                    else:
+                        bar.update(end - done)
+                        done = end
         bar.close()
         wall = time.perf_counter() - t0
         notes += firing.notes  # actions that replaced the rest of a schedule
@@ -773,7 +785,7 @@ class Transient:
             K.watch_sample(n_steps, engine.points.H, engine.watch, False)
         n_points = int(model.pipes.off[-1])
         stats = dict(dt=self.dt, n_points=n_points, n_steps=n_steps,
-                     wall_s=wall, setup_s=setup_s,
+                     wall_s=wall, setup_s=setup_s, threads=n_threads,
                      point_steps_per_s=n_points * n_steps / wall if wall > 0 else math.inf,
                      max_wave_speed_adjustment=self.grid.max_adjustment,
                      pipes_beyond_tolerance=list(self.grid.exceeding.index),

@@ -44,6 +44,8 @@ class Pipes(NamedTuple):
     nd: np.ndarray  # int64: engine node at the pipe's end
     CM: np.ndarray  # this step's C- constant at the start, Q = CM + H/B [m³/s]
     CP: np.ndarray  # this step's C+ constant at the end, Q = CP - H/B [m³/s]
+    chunks: np.ndarray  # int64: first pipe of each chunk of the parallel interior update,
+    #                     then the number of pipes; empty: one thread (transient.parallel)
 
 
 class Points(NamedTuple):
@@ -311,7 +313,7 @@ def no_surge_devices(n_nodes: int, n_par: int, n_state: int) -> SurgeDevices:
 # built through :func:`fixed`, which gives every field one type whatever built it: int64
 # for the fields below, float64 for the others, C-contiguous and writeable.
 INTEGER_FIELDS: dict[str, frozenset[str]] = {
-    "Pipes": frozenset({"off", "nu", "nd"}),
+    "Pipes": frozenset({"off", "nu", "nd", "chunks"}),
     "Nodes": frozenset({"type", "qd_sched", "ko_sched", "Hres_sched", "lim", "n_top",
                         "n_bottom", "admit", "cluster"}),
     "Envelopes": frozenset({"step_max", "step_min"}),
