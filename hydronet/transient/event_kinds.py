@@ -29,7 +29,7 @@ import copy
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -515,35 +515,55 @@ class StartPump(SpeedTable):
 # ---------------------------------------------------------------- nodes
 
 
-@register
-@dataclass
-class HeadSchedule(Event):
-    """A reservoir's head [m] through ``heads`` at ``times`` [s]."""
+class NodeTable(Event):
+    """An event that sets one node's quantity as a table in time: the node ``node``, the
+    ``times`` [s] and the values in the field named ``VALUES``. A subclass names its kind
+    (``KIND``), the node kinds it accepts (``NODE_KINDS``), the table it claims alone
+    (``CLAIM``), the words of its time scale (``SCALE``), its values' lower bound
+    (``LOWER``), and writes its schedule (``apply``)."""
 
-    KIND = EventKind("head_schedule", "a reservoir's head [m] as a table in time",
-                     _schedule_keys("node", "reservoir", "heads_m", "heads", -math.inf))
-    node: str
-    times: Any
-    heads: Any
+    VALUES: ClassVar[str]
+    NODE_KINDS: ClassVar[tuple[str, ...]]
+    CLAIM: ClassVar[str]
+    SCALE: ClassVar[str]
+    LOWER: ClassVar[float] = -math.inf
 
     def check(self, sim) -> None:
-        self.node = sim._require_node(self.node, "head_schedule", ("reservoir",))
-        self.series = check_series(f"head_schedule({self.node!r})", self.times, self.heads,
-                                   sim.duration)
+        name = self.KIND.name
+        self.node = sim._require_node(self.node, name, self.NODE_KINDS)
+        self.series = check_series(f"{name}({self.node!r})", self.times,
+                                   getattr(self, self.VALUES), sim.duration, lower=self.LOWER)
         self.require_new(sim, self.node)
 
     def record(self) -> dict:
-        return dict(event="head_schedule", node=self.node,
-                    times=list(map(float, self.times)), heads=list(map(float, self.heads)))
+        return {"event": self.KIND.name, "node": self.node,
+                "times": list(map(float, self.times)),
+                self.VALUES: list(map(float, getattr(self, self.VALUES)))}
 
     def claim(self):
-        return ("head", self.node)
+        return (self.CLAIM, self.node)
 
     def nodes(self) -> list[str]:
         return [self.node]
 
     def time_scales(self, sim) -> list[TimeScale]:
-        return table_scale("head schedule", self.node, *self.series)
+        return table_scale(self.SCALE, self.node, *self.series)
+
+
+@register
+@dataclass
+class HeadSchedule(NodeTable):
+    """A reservoir's head [m] through ``heads`` at ``times`` [s]."""
+
+    KIND = EventKind("head_schedule", "a reservoir's head [m] as a table in time",
+                     _schedule_keys("node", "reservoir", "heads_m", "heads", -math.inf))
+    VALUES = "heads"
+    NODE_KINDS = ("reservoir",)
+    CLAIM = "head"
+    SCALE = "head schedule"
+    node: str
+    times: Any
+    heads: Any
 
     def apply(self, w: ScheduleWriter) -> None:
         nodes = w.model.nodes
@@ -553,34 +573,18 @@ class HeadSchedule(Event):
 
 @register
 @dataclass
-class DemandSchedule(Event):
+class DemandSchedule(NodeTable):
     """A junction's demand [m³/s] through ``demands`` at ``times`` [s]."""
 
     KIND = EventKind("demand_schedule", "a junction's demand [m³/s] as a table in time",
                      _schedule_keys("node", "junction", "demands_m3s", "demands", -math.inf))
+    VALUES = "demands"
+    NODE_KINDS = ("junction",)
+    CLAIM = "demand"
+    SCALE = "demand schedule"
     node: str
     times: Any
     demands: Any
-
-    def check(self, sim) -> None:
-        self.node = sim._require_node(self.node, "demand_schedule", ("junction",))
-        self.series = check_series(f"demand_schedule({self.node!r})", self.times,
-                                   self.demands, sim.duration)
-        self.require_new(sim, self.node)
-
-    def record(self) -> dict:
-        return dict(event="demand_schedule", node=self.node,
-                    times=list(map(float, self.times)),
-                    demands=list(map(float, self.demands)))
-
-    def claim(self):
-        return ("demand", self.node)
-
-    def nodes(self) -> list[str]:
-        return [self.node]
-
-    def time_scales(self, sim) -> list[TimeScale]:
-        return table_scale("demand schedule", self.node, *self.series)
 
     def apply(self, w: ScheduleWriter) -> None:
         write_demand(w, self.node, *self.series)
@@ -608,7 +612,7 @@ def write_demand(w: ScheduleWriter, node: str, t: np.ndarray, v: np.ndarray,
 
 @register
 @dataclass
-class Leak(Event):
+class Leak(NodeTable):
     """A leak at junction ``node``, its orifice coefficient through ``coeffs`` at
     ``times`` [s]."""
 
@@ -616,31 +620,17 @@ class Leak(Event):
                      "time (q = coeff·√p; it may rise and fall back)",
                      _schedule_keys("node", "junction", "coeffs_m3s_per_sqrt_m", "coeffs",
                                     0.0))
+    VALUES = "coeffs"
+    NODE_KINDS = ("junction",)
+    CLAIM = "leak"
+    SCALE = "leak schedule"
+    LOWER = 0.0
     node: str
     times: Any
     coeffs: Any
 
-    def check(self, sim) -> None:
-        what = f"leak({self.node!r})"
-        self.node = sim._require_node(self.node, "leak", ("junction",))
-        self.series = check_series(what, self.times, self.coeffs, sim.duration, lower=0.0)
-        self.require_new(sim, self.node)
-
-    def record(self) -> dict:
-        return dict(event="leak", node=self.node, times=list(map(float, self.times)),
-                    coeffs=list(map(float, self.coeffs)))
-
-    def claim(self):
-        return ("leak", self.node)
-
     def first(self) -> str:
         return "a table"
-
-    def nodes(self) -> list[str]:
-        return [self.node]
-
-    def time_scales(self, sim) -> list[TimeScale]:
-        return table_scale("leak schedule", self.node, *self.series)
 
     def apply(self, w: ScheduleWriter) -> None:
         w.add_orifice(w.model.node_index[self.node], with_initial(*self.series, 0.0))
