@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
+DEMAND_MODELS = ("fixed", "orifice")  # a junction's demand: fixed, or q = q0 sqrt(p/p0)
 PRESSURE_EPS = 1.0e-4  # m; below this the orifice law is linearised to keep Newton smooth
 CUT_OFF_FLOW = 1.0e-6  # m³/s; a fixed flow this small at a junction cut off from every
 #                        link is noise of the steady balance (EPANET leaves ~1e-8 m³/s in
@@ -118,6 +120,24 @@ def tank_admitting(h_old, air, cn, s, area, dt, h_lo, h_hi):
     if h < h_lo:
         return h_lo, -2, 0.0, air + area * (h_lo - level) - dt * (cn - s * h_lo)
     return h, 0, 0.0, 0.0
+
+
+def split_demands(outflow: np.ndarray, pressure: np.ndarray, emitter: np.ndarray,
+                  demand_model: str) -> tuple[np.ndarray, np.ndarray]:
+    """The steady outflows ``outflow`` [m³/s] of junctions at pressure heads ``pressure``
+    [m], with emitter coefficients ``emitter`` [m³/s per √m], as a fixed demand q_d [m³/s]
+    and an orifice coefficient k (outflow = q_d + k sqrt(p)): the emitter's share is its
+    law's; the rest is fixed, or with ``demand_model`` 'orifice' joins the orifice where
+    it exceeds CUT_OFF_FLOW at a positive pressure (q = q0 sqrt(p/p0)). Returns (q_d, k)."""
+    emitting = (emitter > 0) & (pressure > 0)
+    q_emit = np.zeros(len(outflow))
+    q_emit[emitting] = emitter[emitting] * np.sqrt(pressure[emitting])
+    k = np.array(emitter, dtype=float)
+    q_dem = outflow - q_emit
+    as_orifice = (q_dem > CUT_OFF_FLOW) & (pressure > 0.0) if demand_model == "orifice" \
+        else np.zeros(len(outflow), bool)
+    k[as_orifice] += q_dem[as_orifice] / np.sqrt(pressure[as_orifice])
+    return np.where(as_orifice, 0.0, q_dem), k
 
 
 # ---------------------------------------------------------------- frequency view

@@ -21,6 +21,7 @@ from hydronet.errors import InputError
 from hydronet.units import G
 
 REFERENCE_VELOCITY = 0.3  # m/s; friction of a pipe that carries no steady flow is taken here
+VELOCITY_FLOOR = 1e-5  # m/s; slower steady flow gives no usable friction estimate
 
 
 def characteristic_impedance(wave_speed: float, diameter: float) -> float:
@@ -65,6 +66,30 @@ def segment_resistance(friction_factor: float, segment_length: float, diameter: 
     """R = f dx / (2 g D A²) [s²/m⁵]: head loss of one segment is R Q |Q|."""
     area = math.pi * diameter**2 / 4.0
     return friction_factor * segment_length / (2.0 * G * diameter * area**2)
+
+
+def steady_resistance(headloss: np.ndarray, flow: np.ndarray, diameter: np.ndarray,
+                      length: np.ndarray, roughness: np.ndarray, segments: np.ndarray,
+                      headloss_model: str) -> tuple[np.ndarray, dict[int, float]]:
+    """Each pipe's segment resistance R [s²/m⁵] (arrays by pipe): its ``segments`` segments'
+    losses R Q|Q| add up to its steady head loss ``headloss`` [m] at its steady ``flow``
+    [m³/s], minor losses folded in, whatever the network's headloss formula (so the
+    transient starts exactly in EPANET's state, and the frequency view linearises the very
+    function the transient steps). A pipe without usable steady flow (velocity at most
+    VELOCITY_FLOOR, or a loss against its flow) takes the reference friction factor of the
+    network's ``headloss_model`` (``reference_friction_factor``; ``roughness`` in its
+    units). Returns R and {position of such a pipe: its Darcy f}."""
+    area = math.pi * diameter * diameter / 4.0
+    from_steady = (np.abs(flow) / area > VELOCITY_FLOOR) & (headloss * flow > 0.0)
+    r = np.empty(len(flow))
+    q = flow[from_steady]
+    r[from_steady] = headloss[from_steady] / (q * np.abs(q)) / segments[from_steady]
+    reference = {}
+    for i in np.flatnonzero(~from_steady):
+        f = reference_friction_factor(float(diameter[i]), float(roughness[i]), headloss_model)
+        r[i] = segment_resistance(f, length[i] / segments[i], float(diameter[i]))
+        reference[int(i)] = f
+    return r, reference
 
 
 # ---------------------------------------------------------------- frequency view

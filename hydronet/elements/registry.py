@@ -1,7 +1,8 @@
 """The element kinds the engine knows, and their integer codes (assigned here, once).
 
-Two-port devices (zero-length links solved in the device clusters), surge-protection
-devices at nodes, and the pipes' unsteady friction and cavity models. Each kind is one
+The engine's node kinds, two-port devices (zero-length links solved in the device
+clusters), surge-protection devices at nodes, and the pipes' unsteady friction and cavity
+models. Each kind is one
 module of ``hydronet.elements``; ``elements.dispatch`` is the only compiled module that
 branches over the device codes. To add a kind: write its module, add its line here and its
 branch in ``dispatch`` (and its card in ``components/``). The pipe models' codes select
@@ -25,6 +26,12 @@ from hydronet.elements import (
     turbine,
     valve,
 )
+
+# ---- node kinds (the engine's ``Nodes.type``; the frequency view's nodes likewise): a
+# junction (``elements.junction``: demand, orifice), a reservoir (fixed head), a tank (its
+# level follows its inflow), a node no open link reaches
+JUNCTION, RESERVOIR, TANK, INACTIVE = 0, 1, 2, 3
+NODE_KINDS: dict[str, int] = {"junction": JUNCTION, "reservoir": RESERVOIR, "tank": TANK}
 
 # ---- two-port devices: code -> (name, module holding its law)
 VALVE, PUMP, CHECK, PILOT, TURBINE, RIGID = 0, 1, 2, 3, 4, 5

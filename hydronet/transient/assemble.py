@@ -23,12 +23,10 @@ Check-valve pipes get a zero-length check valve at their start, on a virtual nod
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
-from scipy.optimize import brentq
 
 from hydronet.elements import cavity as cavity_law
 from hydronet.elements import pilot_valve as pilot_law
@@ -37,13 +35,13 @@ from hydronet.elements import pump as pump_law
 from hydronet.elements import registry, valve_family
 from hydronet.elements import rigid_column as rigid_law
 from hydronet.elements import surge_devices as sd_law
-from hydronet.elements import turbine as turbine_law
 from hydronet.elements import unsteady_friction as uf_law
-from hydronet.elements import valve as valve_law
-from hydronet.elements.junction import CUT_OFF_FLOW
-from hydronet.elements.registry import CHECK, PILOT, PUMP, RIGID, TURBINE, VALVE
-from hydronet.errors import InputError, ModelError
+from hydronet.elements.junction import CUT_OFF_FLOW, DEMAND_MODELS
+from hydronet.elements.registry import RIGID, VALVE
+from hydronet.errors import InputError
+from hydronet.network import operating_point
 from hydronet.network.model import Network
+from hydronet.network.two_ports import TwoPorts, two_ports
 from hydronet.steady import SteadyState
 from hydronet.transient import grid as grid_law
 from hydronet.transient import kernels as K
@@ -51,8 +49,6 @@ from hydronet.transient import state as engine_state
 from hydronet.transient.grid import Grid
 from hydronet.units import G
 
-VELOCITY_FLOOR = 1e-5  # m/s; slower steady flow gives no usable friction estimate
-DEMAND_MODELS = ("fixed", "orifice")
 FRICTION_MODELS = tuple(registry.FRICTION_KINDS)  # ("quasi-steady", "none", *uf_law.MODELS)
 CAVITATION_MODELS = tuple(registry.CAVITY_KINDS)  # (None, *cavity_law.MODELS)
 
@@ -120,20 +116,13 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     if demand_model not in DEMAND_MODELS:
         raise InputError(f"demand model must be one of {DEMAND_MODELS}, got {demand_model!r}")
     headloss_model = net.wn.options.hydraulic.headloss
-    status = state.status
     flows = state.flow
-    heads = state.head
 
     pipes = net.pipes
-    closed = _closed_pipes(net, state)
-    open_table = pipes[~closed]
-    open_pipes = list(open_table.index)
-    dropped = list(pipes.index[closed])
-    is_cv = (open_table["status"] == "cv").to_numpy()
-    carded = {p for p, c in net.cards.items() if c.model != "check" and p in pipes.index}
-    is_inline = open_table.index.isin(list(inline_valves | carded))
-    cv_pipes = list(open_table.index[is_cv])
-    inline = list(open_table.index[is_inline])
+    links = operating_point.open_pipes(net, state, inline_valves)  # and their virtual nodes
+    open_table = pipes[~links.closed]
+    open_pipes, dropped = links.ids, links.dropped
+    cv_pipes, inline = links.cv_pipes, links.inline
     n_base = len(net.nodes)
     # lumped pipes (``Grid.lumped``): a chain of M rigid-column sections each, M the pipe's
     # best segment count, joined at virtual nodes <pipe>#n1 ... <pipe>#n(M-1)
@@ -142,21 +131,12 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     sections = np.where(lumped, grid.segments.reindex(open_pipes).to_numpy(), 0)
     inner_ids = [f"{open_pipes[i]}#n{k}" for i in np.flatnonzero(lumped)
                  for k in range(1, int(sections[i]))]
-    node_ids = [*net.nodes.index, *(f"{p}#cv" for p in cv_pipes),
-                *(f"{p}#valve" for p in inline), *inner_ids]
+    node_ids = [*links.node_ids, *inner_ids]
     nidx = {n: i for i, n in enumerate(node_ids)}
     n_nodes = len(node_ids)
 
     # ---- pipes (column operations; every index map built once)
-    npipe = len(open_pipes)
-    starts, ends = open_table["start"].to_numpy(), open_table["end"].to_numpy()
-    start_i = _positions(net.nodes.index, starts, "start node")
-    end_i = _positions(net.nodes.index, ends, "end node")
-    cv_node = n_base + np.arange(len(cv_pipes))  # the virtual nodes <pipe>#cv, <pipe>#valve
-    inline_node = n_base + len(cv_pipes) + np.arange(len(inline))
-    p_nu, p_nd = start_i.copy(), end_i.copy()
-    p_nu[is_cv] = cv_node
-    p_nd[is_inline] = inline_node
+    start_i, end_i, p_nu, p_nd = links.start, links.end, links.nu, links.nd
     pipe_nodes = {pid: (node_ids[u], node_ids[v])
                   for pid, u, v in zip(open_pipes, p_nu, p_nd, strict=True)}
     grid_law.check_pipes(open_table["length"], open_table["wave_speed"],
@@ -164,25 +144,13 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     seg = grid.segments.reindex(open_pipes).to_numpy()
     seg = np.where(lumped, 1, seg)  # a lumped pipe's R is its whole length's
     d = open_table["diameter"].to_numpy(dtype=float)
-    area = math.pi * d * d / 4.0
     p_B = pipe_law.characteristic_impedance(grid.wave_speed.reindex(open_pipes).to_numpy(), d)
-    q_pipe = flows.loc[open_pipes].to_numpy(dtype=float)
-    he = heads.loc[ends].to_numpy(dtype=float)
-    hs = heads.loc[starts].to_numpy(dtype=float)
-    hs = np.where(is_cv & ~(q_pipe > 0.0), he, hs)  # check valve shut at t = 0: the pipe stands
-    hf = hs - he                                # at its end's head
-    from_steady = (np.abs(q_pipe) / area > VELOCITY_FLOOR) & (hf * q_pipe > 0.0)
-    p_R = np.empty(npipe)
-    p_R[from_steady] = hf[from_steady] / (q_pipe[from_steady] * np.abs(q_pipe[from_steady])) / \
-        seg[from_steady]
-    reference_friction = {}
+    q_pipe, hs, he = links.flow, links.head_start, links.head_end
     roughness = open_table["roughness"].to_numpy(dtype=float)
     length = open_table["length"].to_numpy(dtype=float)
-    for i in np.flatnonzero(~from_steady):  # no usable steady flow: a reference friction
-        f = pipe_law.reference_friction_factor(float(d[i]), float(roughness[i]),
-                                               headloss_model)
-        p_R[i] = pipe_law.segment_resistance(f, length[i] / seg[i], float(d[i]))
-        reference_friction[open_pipes[i]] = f
+    p_R, reference = pipe_law.steady_resistance(hs - he, q_pipe, d, length, roughness, seg,
+                                                headloss_model)
+    reference_friction = {open_pipes[i]: f for i, f in reference.items()}
     if friction == "none":
         p_R[:] = 0.0
     # the pipes on the grid (``on``) and the lumped ones, rigid columns among the devices
@@ -197,28 +165,9 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     Q0 = e_q[pipe_of]
 
     # ---- nodes
-    n_type = np.full(n_nodes, K.JUNCTION, np.int64)
-    n_z = np.zeros(n_nodes)
-    n_H = np.zeros(n_nodes)
-    n_area = np.zeros(n_nodes)
-    kinds = net.nodes["type"].map({"junction": K.JUNCTION, "reservoir": K.RESERVOIR,
-                                   "tank": K.TANK})
-    if kinds.isna().any():
-        raise ModelError(f"{net.name}: node {kinds.index[kinds.isna()][0]!r} has type "
-                         f"{net.nodes['type'][kinds.isna()].iloc[0]!r}; expected junction, "
-                         f"reservoir or tank")
-    n_type[:n_base] = kinds.to_numpy(dtype=np.int64)
-    n_z[:n_base] = net.nodes["elevation"].to_numpy(dtype=float)
-    n_H[:n_base] = heads.loc[net.nodes.index].to_numpy(dtype=float)
-    tank_diameter = net.nodes["tank_diameter"].to_numpy(dtype=float)
-    for i in np.flatnonzero(n_type[:n_base] == K.TANK):
-        n_area[i] = math.pi * float(tank_diameter[i]) ** 2 / 4.0
+    n_type, n_z, n_H, n_area = operating_point.node_table(net, state, links, n_nodes)
     n_hlo, n_hhi = _tank_levels(net, n_type[:n_base], n_nodes)
     n_admit = _tank_admits(net, nidx, n_nodes)
-    n_z[cv_node] = n_z[start_i[is_cv]]
-    n_H[cv_node] = np.where(q_pipe[is_cv] > 0.0, n_H[start_i[is_cv]], n_H[end_i[is_cv]])
-    n_z[inline_node] = n_z[end_i[is_inline]]
-    n_H[inline_node] = n_H[end_i[is_inline]]
     n_S = np.zeros(n_nodes)
     np.add.at(n_S, e_nu, 1.0 / e_B)
     np.add.at(n_S, e_nd, 1.0 / e_B)
@@ -244,88 +193,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         np.add.at(n_cap, chain[:-1], half)
         np.add.at(n_cap, chain[1:], half)
 
-    # ---- devices: valves, pumps, check valves of CV pipes
-    dev = _Devices()
-    for vid, row in _rows(net.valves):
-        q = float(flows[vid])
-        card = net.cards.get(vid)
-        if card is not None and card.model in valve_family.PILOT_MODELS:
-            _add_pilot(net, state, vid, row, card, nidx, dev)
-            continue
-        if card is not None and card.model in valve_family.TURBINE_MODELS:
-            _add_turbine(net, state, vid, row, card, nidx, dev)
-            continue
-        closed = status[vid] == 0 or row["status"] == "closed"
-        k_full = _card_resistance(net, vid, row["diameter"], dev) or \
-            valve_law.full_open_resistance(row["diameter"], row["minor_loss"])
-        tau0, k_off = valve_law.initial_opening(
-            k_full, float(heads[row["start"]] - heads[row["end"]]), q, closed)
-        k = math.inf if tau0 <= 0.0 else k_full / tau0**2 + k_off
-        dev.add(vid, vid, VALVE, nidx[row["start"]], nidx[row["end"]], q=0.0 if closed else q,
-                kfull=k_full, koff=k_off, k=k, tau0=tau0)
-    wh_tabs, wb_tabs = [], []
-    global_eff = (net.wn.options.energy.global_efficiency or 75.0) / 100.0
-    for pid, row in _rows(net.pumps):
-        q = float(flows[pid])
-        head_gain = float(heads[row["end"]] - heads[row["start"]])
-        running = status[pid] != 0 and q > 0.0
-        isolated = not running and pid not in started_pumps
-        q_r, h_r = pump_law.rated_point(row["curve"], q, head_gain)
-        if isolated and not (q_r > 0.0 and h_r > 0.0):
-            q_r, h_r = 1.0, 1.0  # never used: the pump stays shut (a POWER pump off at t=0)
-        if not (q_r > 0.0 and h_r > 0.0):
-            raise ModelError(f"{net.name}: pump {pid!r} has no usable rated point "
-                             f"(Q = {q_r}, H = {h_r}); give it a head curve")
-        try:
-            c = pump_law.head_coefficients(row["curve"], q_r, h_r)
-        except InputError as exc:
-            raise InputError(f"{net.name}: pump {pid!r}: {exc}") from None
-        b = pump_law.torque_coefficients(c)
-        opts = net.options.get("pumps", {}).get(pid, {})
-        if "suter_theta_deg" in opts:
-            wh, wb = pump_law.tables_from_data(opts["suter_theta_deg"], opts["suter_wh"],
-                                               opts["suter_wb"])
-        else:
-            wh, wb = pump_law.suter_tables(c, b)
-        tab = len(wh_tabs) * pump_law.SUTER_POINTS
-        wh_tabs.append(wh)
-        wb_tabs.append(wb)
-        eff = row["efficiency"] if row["efficiency"] > 0 else global_eff
-        rpm = row["rated_speed_rpm"]
-        inertia = row["inertia"] if row["inertia"] > 0 else \
-            pump_law.estimated_inertia(q_r, h_r, eff, rpm)
-        if running:
-            alpha0 = _speed_through(q / q_r, head_gain / h_r, wh, float(row["speed"]))
-            if alpha0 is None:
-                raise ModelError(f"{net.name}: pump {pid!r}: no speed of its characteristic "
-                                 f"passes through the steady point Q = {q:.4g} m³/s, "
-                                 f"H = {head_gain:.4g} m")
-        else:
-            alpha0 = 0.0
-        v0 = q / q_r if running else 0.0
-        beta0 = pump_law.pump_torque(alpha0, v0, wb, 0)[0]
-        dev.add(pid, pid, VALVE if isolated else PUMP, nidx[row["start"]], nidx[row["end"]],
-                q=q if running else 0.0, k=math.inf if isolated else 0.0,
-                cv=1 if pump_check_valves or not running else 0,
-                cvs=1 if running else 0, QR=q_r, HR=h_r, alpha=alpha0,
-                beta=beta0, alpha_set=alpha0,
-                kspeed=pump_law.speed_decay_rate(q_r, h_r, eff, rpm, inertia), tab=tab)
-        dev.pump_speed[pid] = (float(row["speed"]), alpha0)
-        dev.pump_inertia[pid] = inertia
-    for pid, i in zip(inline, np.flatnonzero(is_inline), strict=True):
-        k_full = _card_resistance(net, pid, d[i], dev, f"{pid}#valve") or \
-            valve_law.full_open_resistance(d[i], 0.0)
-        dev.add(f"{pid}#valve", pid, VALVE, int(p_nd[i]), int(end_i[i]), q=float(q_pipe[i]),
-                kfull=k_full, koff=-k_full, k=0.0, tau0=1.0)
-    for pid, i in zip(cv_pipes, np.flatnonzero(is_cv), strict=True):
-        card = net.cards.get(pid)
-        k_full = _card_resistance(net, pid, d[i], dev, f"{pid}#cv") if card is not None \
-            else 0.0
-        # open, the check valve adds no loss to EPANET's steady state (its K acts only as
-        # the disc travels shut): k(τ) = k_full/τ² - k_full
-        dev.add(f"{pid}#cv", pid, CHECK, int(start_i[i]), int(p_nu[i]), q=float(q_pipe[i]),
-                cv=1, cvs=1 if q_pipe[i] > 0.0 else 0, kfull=k_full, koff=-k_full, k=0.0,
-                ctime=card.params["closing_time_s"] if card is not None else 0.0)
+    # ---- devices: valves, pumps, pilot valves, turbines, pipe valves, check valves
+    dev = two_ports(net, state, nidx, links, d, pump_check_valves, started_pumps)
 
     lumped_sections = {}  # pipe -> its sections' device indices, start to end
     for i in np.flatnonzero(lumped):  # rigid columns: the first has the pipe's own id
@@ -340,33 +209,13 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
 
     # ---- demands: close the steady continuity exactly
     inflow = np.zeros(n_nodes)  # summed in link order, each link's start then its end
-    _add_at_ends(inflow, e_nu, e_nd, -e_q, e_q)
+    operating_point.add_at_ends(inflow, e_nu, e_nd, -e_q, e_q)
     d_flow = np.array(dev.q, dtype=float)
-    _add_at_ends(inflow, np.array(dev.nu, np.int64), np.array(dev.nd, np.int64), -d_flow,
-                 d_flow)
-    n_qd = np.zeros(n_nodes)
-    n_ko0 = np.zeros(n_nodes)
-    junctions = np.flatnonzero(n_type[:n_base] == K.JUNCTION)
-    q_total = inflow[junctions]
-    mismatch = np.abs(q_total - state.demand.loc[net.nodes.index[junctions]].to_numpy(
-        dtype=float))
-    correction = float(np.max(mismatch, initial=0.0, where=mismatch > 0.0))
-    pressure = n_H[junctions] - n_z[junctions]
-    emitter = net.nodes["emitter"].to_numpy(dtype=float)[junctions]
-    emitting = (emitter > 0) & (pressure > 0)
-    q_emit = np.zeros(len(junctions))
-    q_emit[emitting] = emitter[emitting] * np.sqrt(pressure[emitting])
-    n_ko0[junctions] = emitter
-    q_dem = q_total - q_emit
-    as_orifice = (q_dem > CUT_OFF_FLOW) & (pressure > 0.0) if demand_model == "orifice" \
-        else np.zeros(len(junctions), bool)
-    n_ko0[junctions[as_orifice]] += q_dem[as_orifice] / np.sqrt(pressure[as_orifice])
-    n_qd[junctions[~as_orifice]] = q_dem[~as_orifice]
-    inactive = (n_S == 0.0) & (n_type != K.RESERVOIR)
-    has_device = np.zeros(n_nodes, bool)
-    has_device[dev.nu] = True
-    has_device[dev.nd] = True
-    n_type[inactive & ~has_device] = K.INACTIVE
+    operating_point.add_at_ends(inflow, np.array(dev.nu, np.int64),
+                                np.array(dev.nd, np.int64), -d_flow, d_flow)
+    n_qd, n_ko0, correction = operating_point.balance_demands(net, state, inflow, n_type,
+                                                              n_H, n_z, demand_model)
+    operating_point.mark_inactive(n_type, n_S != 0.0, dev.nu, dev.nd)
 
     d_q = np.array(dev.q)
     device_index = {did: j for j, did in enumerate(dev.ids)}
@@ -402,8 +251,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         d_trip_t=np.full(nd, np.inf), d_tripped=np.zeros(nd, np.int64),
         d_alpha_set=np.array(dev.alpha_set), d_speed_s=np.full(nd, -1, np.int64),
         d_kspeed=np.array(dev.kspeed), d_tab=np.array(dev.tab, np.int64),
-        wh=np.concatenate(wh_tabs) if wh_tabs else np.zeros(pump_law.SUTER_POINTS),
-        wb=np.concatenate(wb_tabs) if wb_tabs else np.zeros(pump_law.SUTER_POINTS),
+        wh=np.concatenate(dev.wh_tabs) if dev.wh_tabs else np.zeros(pump_law.SUTER_POINTS),
+        wb=np.concatenate(dev.wb_tabs) if dev.wb_tabs else np.zeros(pump_law.SUTER_POINTS),
         c_noff=c_noff, c_nodes=c_nodes, c_doff=c_doff, c_devs=c_devs,
         d_tau0=np.array(dev.tau0), d_ctime=np.array(dev.ctime),
         d_cstart=np.full(nd, np.inf), d_nu=np.array(dev.nu, np.int64),
@@ -545,7 +394,8 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
             q0 = q_abs[i]
             poiseuille = 32.0 * pipe_law.KINEMATIC_VISCOSITY * dx[i] / (
                 G * diameter[i] ** 2 * area[i])
-            p_uf[i, 2] = arrays["p_R"][i] * q0 if q0 / area[i] > VELOCITY_FLOOR else poiseuille
+            p_uf[i, 2] = arrays["p_R"][i] * q0 if q0 / area[i] > pipe_law.VELOCITY_FLOOR \
+                else poiseuille
             arrays["p_R"][i] = 0.0
     if fmode == K.BRUNONE:  # the centred term makes the characteristics' slope B'
         p_uf[:npipe, 0] = [uf_law.vardy_shear_decay(re) for re in reynolds]
@@ -582,7 +432,8 @@ def _extended_arrays(net: Network, grid: Grid, pipes: list[str], flows, arrays: 
         pt[K.CV_QU] = arrays["Q"]
         pt[K.CV_QUO] = arrays["Q"]
         half = 0.5 * c3  # each pipe's half to its start node, then to its end node
-        _add_at_ends(nv[:, K.NV_C3], arrays["p_nu"], arrays["p_nd"], half, half)
+        operating_point.add_at_ends(nv[:, K.NV_C3], arrays["p_nu"], arrays["p_nd"], half,
+                                    half)
         junction = arrays["n_type"] == K.JUNCTION
         nv[:, K.NV_HV] = np.where(junction, z + hv_gauge, -np.inf)
         if cmode == K.DGCM:  # free gas at its initial pressure; "at vapour": 10 × ∀(p_ref)
@@ -644,22 +495,6 @@ def _pipe_end_elevations(z: np.ndarray, reservoir: np.ndarray, start: np.ndarray
             np.where(rs & re_, low, np.where(re_, zs, ze)))
 
 
-def _closed_pipes(net: Network, state: SteadyState) -> np.ndarray:
-    """Which pipes of ``net.pipes`` (in its order) are closed at t = 0 (see
-    :func:`_pipe_closed`), as one column operation."""
-    status = net.pipes["status"]
-    epanet_shut = (state.status.loc[net.pipes.index] == 0).to_numpy()
-    return ((status == "closed").to_numpy()) | (epanet_shut & (status != "cv").to_numpy())
-
-
-def _positions(index, labels: np.ndarray, what: str) -> np.ndarray:
-    """Positions [int64] of ``labels`` in ``index``; ModelError naming a missing one."""
-    found = index.get_indexer(labels)
-    if (found < 0).any():
-        raise ModelError(f"pipe {what} {labels[found < 0][0]!r} is not a node of the network")
-    return found.astype(np.int64)
-
-
 def _points_of(p_off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For every grid point: its pipe and its index along the pipe (0 at the start)."""
     counts = np.diff(p_off)
@@ -667,136 +502,7 @@ def _points_of(p_off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pipe_of, np.arange(int(p_off[-1])) - p_off[pipe_of]
 
 
-def _add_at_ends(out: np.ndarray, nu: np.ndarray, nd: np.ndarray, at_start: np.ndarray,
-                 at_end: np.ndarray) -> None:
-    """out[nu] += at_start, out[nd] += at_end, link by link in the order a loop would (the
-    sums round exactly as the loop's)."""
-    at = np.empty(2 * len(nu), np.int64)
-    at[0::2], at[1::2] = nu, nd
-    value = np.empty(2 * len(nu))
-    value[0::2], value[1::2] = at_start, at_end
-    np.add.at(out, at, value)
-
-
-def _rows(table) -> list[tuple[str, dict]]:
-    """(id, row as a dict) of each row of a small element table (valves, pumps)."""
-    return list(zip(table.index, table.to_dict("records"), strict=True))
-
-
-def _pipe_closed(net: Network, state: SteadyState, pid: str) -> bool:
-    if net.pipes.at[pid, "status"] == "closed":
-        return True
-    return state.status[pid] == 0 and net.pipes.at[pid, "status"] != "cv"
-
-
-def _add_pilot(net: Network, state: SteadyState, vid: str, row, card, nidx: dict,
-               dev: _Devices) -> None:
-    """A pilot-operated valve at its own equilibrium (computed by ``steady``)."""
-    if vid not in state.pilots:
-        raise ModelError(f"{net.name}: pilot valve {vid!r} has no equilibrium state; "
-                         f"compute the steady state with hydronet.steady(net)")
-    par = pilot_law.parameters(card.model, card.params)
-    z = np.array(state.pilots[vid], dtype=float)
-    p1 = pilot_law.pressure_of(state.head[row["start"]], net.nodes.at[row["start"], "elevation"],
-                               par)
-    p2 = pilot_law.pressure_of(state.head[row["end"]], net.nodes.at[row["end"], "elevation"],
-                               par)
-    q1, _ = pilot_law.main_flow(z[pilot_law.X], p1, p2, par)
-    q_feed, q_pilot = pilot_law.side_flows(z, p1, p2, par)
-    dev.pilot_devices.append(vid)
-    dev.pilot_par.append(par)
-    dev.pilot_z.append(z)
-    dev.pilot_side.append((q_feed, q_pilot))
-    dev.pilot_q1.append(q1)
-    dev.add(vid, vid, PILOT, nidx[row["start"]], nidx[row["end"]], q=float(state.flow[vid]),
-            k=pilot_law.resistance(z[pilot_law.X], par), pilot_index=len(dev.pilot_par) - 1)
-
-
-def _add_turbine(net: Network, state: SteadyState, vid: str, row, card, nidx: dict,
-                 dev: _Devices) -> None:
-    """A turbine on valve ``vid`` at synchronous speed, its gate where its chart passes
-    through EPANET's steady flow and head drop (ModelError if no gate does); a valve shut
-    in the steady state is a turbine at rest behind its shut gate."""
-    par = card.params
-    q0 = float(state.flow[vid])
-    h0 = float(state.head[row["start"]] - state.head[row["end"]])
-    chart = turbine_law.pack(par)
-    shut = row["status"] == "closed" or state.status[vid] == 0
-    gate = 0.0 if shut else turbine_law.initial_gate(q0, h0, 1.0, par, chart)
-    if gate is None:
-        full = par["rated_flow_m3s"] * turbine_law.flow_torque(
-            1.0, h0 / par["rated_head_m"], 1.0, chart, 0)[0]
-        raise ModelError(
-            f"{net.name}: turbine {vid!r} (card {card.id!r}): no gate opening of its chart "
-            f"passes the steady flow Q = {q0:.4g} m³/s at the head drop H = {h0:.4g} m at "
-            f"synchronous speed (full gate passes {full:.4g} m³/s "
-            f"there); the turbine must run forwards, open, at a head and flow its chart "
-            f"reaches: check the valve's head-loss curve or setting in the .inp "
-            f"(hydronet.elements.turbine)")
-    offset = sum(len(c) for c in dev.charts)
-    dev.charts.append(chart)
-    speed = 0.0 if shut else 1.0  # a shut turbine stands still; a running one is in step
-    beta0 = turbine_law.torque(speed, h0, 0.0, gate, par["rated_head_m"], chart, 0)
-    dev.add(vid, vid, TURBINE, nidx[row["start"]], nidx[row["end"]], q=0.0 if shut else q0,
-            k=math.inf if shut else 0.0, tau0=gate, QR=par["rated_flow_m3s"],
-            HR=par["rated_head_m"], alpha=speed, beta=beta0, alpha_set=speed,
-            kspeed=turbine_law.speed_rate(par), tab=offset)
-    dev.turbines[vid] = dict(gate=gate, flow_m3s=q0, head_m=h0, torque_ratio=beta0,
-                             power_W=beta0 * turbine_law.rated_torque(par)
-                             * par["rated_speed_rpm"] * math.pi / 30.0)
-
-
-def _card_resistance(net: Network, link: str, link_diameter: float, dev: _Devices,
-                     device: str | None = None) -> float:
-    """k_full [s²/m⁵] of the card on ``link`` (0.0 if it has none); remembers the curve."""
-    card = net.cards.get(link)
-    if card is None:
-        return 0.0
-    curve = card.curve()
-    dev.curves[device or link] = curve
-    return valve_family.full_open_resistance(curve, card.params.get("diameter_m",
-                                                                    link_diameter))
-
-
-def _speed_through(v0: float, h0: float, wh: np.ndarray, guess: float) -> float | None:
-    """Speed ratio α at which the tabulated characteristic gives head h0 at flow v0."""
-    def residual(alpha):
-        return pump_law.pump_head(alpha, v0, 1.0, wh, 0)[0] - h0
-
-    lo, hi = 1e-3, 5.0 * max(guess, 1.0)
-    if residual(lo) * residual(hi) > 0.0:
-        return None
-    return float(brentq(residual, lo, hi, xtol=1e-14))
-
-
-class _Devices:
-    """Column lists of zero-length devices while they are collected."""
-
-    def __init__(self):
-        self.ids, self.links, self.kind, self.nu, self.nd, self.q = [], [], [], [], [], []
-        self.kfull, self.koff, self.k, self.tau0, self.cv, self.cvs = [], [], [], [], [], []
-        self.QR, self.HR, self.alpha, self.beta, self.alpha_set = [], [], [], [], []
-        self.kspeed, self.tab, self.ctime, self.pilot_index = [], [], [], []
-        self.pilot_devices, self.pilot_par, self.pilot_z, self.pilot_side = [], [], [], []
-        self.pilot_q1, self.charts, self.inert = [], [], []
-        self.pump_speed, self.pump_inertia, self.curves = {}, {}, {}
-        self.turbines: dict[str, dict] = {}  # id -> its steady operating data
-
-    def add(self, did, link, kind, nu, nd, q, kfull=0.0, koff=0.0, k=0.0, tau0=1.0, cv=0,
-            cvs=1, QR=1.0, HR=1.0, alpha=0.0, beta=0.0, alpha_set=0.0, kspeed=0.0, tab=0,
-            ctime=0.0, pilot_index=-1, inert=0.0):
-        self.ids.append(did)
-        self.links.append(link)
-        for name, value in (("kind", kind), ("nu", nu), ("nd", nd), ("q", q),
-                            ("kfull", kfull), ("koff", koff), ("k", k), ("tau0", tau0),
-                            ("cv", cv), ("cvs", cvs), ("QR", QR), ("HR", HR),
-                            ("alpha", alpha), ("beta", beta), ("alpha_set", alpha_set),
-                            ("kspeed", kspeed), ("tab", tab), ("ctime", ctime),
-                            ("pilot_index", pilot_index), ("inert", inert)):
-            getattr(self, name).append(value)
-
-
-def _clusters(n_nodes: int, dev: _Devices):
+def _clusters(n_nodes: int, dev: TwoPorts):
     """Group nodes joined by devices. Returns CSR arrays, node->cluster map, local indices."""
     g = nx.Graph()
     for j in range(len(dev.ids)):

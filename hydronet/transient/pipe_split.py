@@ -35,6 +35,7 @@ import pandas as pd
 
 from hydronet.errors import InputError
 from hydronet.network import pipe_points
+from hydronet.network.operating_point import closed_pipes
 from hydronet.steady import SteadyState
 from hydronet.transient import grid as grid_law
 from hydronet.transient.acceptance import DEFAULT_TEMPERATURE, vapour_head, watched_limit_heads
@@ -117,10 +118,8 @@ def plan(sim, more=()) -> pipe_points.Split | None:
     extra = device_points(sim, more)
     if not (pipe_points.profiles_of(net) or pipe_points.blockages_of(net) or extra):
         return None
-    from hydronet.transient.assemble import _closed_pipes
-
     state = sim._state()
-    closed = set(net.pipes.index[_closed_pipes(net, state)])
+    closed = set(net.pipes.index[closed_pipes(net, state)])
     return pipe_points.split(net, state.head, state.flow, state.demand, state.status,
                              extra, closed)
 

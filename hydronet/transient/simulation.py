@@ -26,6 +26,7 @@ from hydronet.errors import (
 from hydronet.network import pipe_points
 from hydronet.network.at_time import parse_time
 from hydronet.network.model import Network
+from hydronet.network.operating_point import pipe_closed
 from hydronet.steady import SteadyState, steady
 from hydronet.transient import controls as control_law
 from hydronet.transient import grid as grid_law
@@ -40,7 +41,6 @@ from hydronet.transient.acceptance import (
 )
 from hydronet.transient.assemble import (
     Model,
-    _pipe_closed,
     assemble,
     check_models,
     surge_devices,
@@ -821,7 +821,7 @@ class Transient:
         status = self.net.pipes.at[pid, "status"]
         if status in ("closed", "cv"):
             return status == "closed"
-        return _pipe_closed(self.net, self._state(), pid)
+        return pipe_closed(self.net, self._state(), pid)
 
     def _is_running(self, pump: str) -> bool:
         """Whether ``pump`` runs in the steady state (open and passing flow)."""

@@ -17,10 +17,11 @@ engine node (the network's nodes, then virtual nodes ``<pipe>#cv`` and ``<pipe>#
 pipe lumped as a rigid column (``elements.rigid_column``).
 
 Node kinds (``Nodes.type``): ``JUNCTION``, ``RESERVOIR``, ``TANK``, ``INACTIVE`` (no open
-link). A tank's level stays within [``Nodes.h_lo``, ``Nodes.h_hi``]: at its top its head is
-held there and the excess inflow overflows; at its bottom its outlet is shut and the node's
-head (a junction's, with no net outflow) may fall below the level, or (``Nodes.admit``) it
-admits air: its head is held at ``h_lo`` and ``Nodes.air`` tracks the air let in. Device kinds
+link), the codes of ``hydronet.elements.registry`` (re-exported here). A tank's level
+stays within [``Nodes.h_lo``, ``Nodes.h_hi``]: at its top its head is held there and the
+excess inflow overflows; at its bottom its outlet is shut and the node's head (a
+junction's, with no net outflow) may fall below the level, or (``Nodes.admit``) it admits
+air: its head is held at ``h_lo`` and ``Nodes.air`` tracks the air let in. Device kinds
 (``Devices.type``) are the codes of ``hydronet.elements.registry``.
 """
 
@@ -30,7 +31,7 @@ from typing import NamedTuple, TypeVar
 
 import numpy as np
 
-JUNCTION, RESERVOIR, TANK, INACTIVE = 0, 1, 2, 3
+from hydronet.elements.registry import INACTIVE, JUNCTION, RESERVOIR, TANK  # noqa: F401
 
 
 class Pipes(NamedTuple):
