@@ -14,6 +14,7 @@ import warnings
 import pytest
 
 import hydronet
+from hydronet.network import time_step
 from hydronet.transient import grid as grid_law
 from hydronet.transient.assemble import assemble
 
@@ -100,7 +101,7 @@ def test_budget_sets_dt_and_warns(tmp_path, monkeypatch):
     """When the point-step budget stops the criteria, dt is the finest within budget, the
     reason says the criteria are not met, and the run gives a GridWarning."""
     net = hydronet.load(valve_line(tmp_path))
-    monkeypatch.setattr(grid_law, "MAX_POINT_STEPS", 1.0e5)
+    monkeypatch.setattr(time_step, "MAX_POINT_STEPS", 1.0e5)  # the rule's own module
     sim = hydronet.Transient(net, duration=4.0).close_valve("V1", 0.5, 0.01)
     assert sim.grid.n_points * round(4.0 / sim.dt) <= 1.0e5
     assert sim.dt > 0.01 / grid_law.EVENT_STEPS

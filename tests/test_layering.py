@@ -22,15 +22,10 @@ LAYERS = ["elements", "network", "steady", "transient", "frequency", "optimise",
 # Upward edges still to be removed (tracked in the element-protocol issue): the study
 # driver draws its figures itself instead of handing its tables to the caller.
 KNOWN_UPWARD: set[tuple[str, str]] = set()
-# The frequency view uses the element laws and the network, not the transient's internals;
-# still to be removed: it assembles the transient model to reuse its coefficients, and the
-# stability search asks the transient's grid which frequencies a run would carry.
-KNOWN_FREQUENCY_ON_TRANSIENT = {
-    ("hydronet.frequency.stability", "hydronet.transient.grid"),
-    ("hydronet.frequency.admittance", "hydronet.transient.state"),
-    ("hydronet.frequency.admittance", "hydronet.transient.assemble"),
-    ("hydronet.frequency.admittance", "hydronet.transient.grid"),
-}
+# The frequency view uses the element laws and the network, not the transient's internals:
+# no edge from frequency/ to transient/ at all (the linearisation point is built by
+# network.operating_point and network.two_ports, the automatic dt is network.time_step's).
+KNOWN_FREQUENCY_ON_TRANSIENT: set[tuple[str, str]] = set()
 
 
 def _module_name(path: Path) -> str:

@@ -8,9 +8,9 @@ satisfy Y(ω) h' = q', every element adding the flows it draws from its nodes:
   friction linearised about the pipe's steady flow (or frequency-dependent);
 * valve, pump, check valve: a conductance g (``elements.valve``/``elements.pump``) from the
   same loss law and Suter characteristic the transient uses, at the same steady state (the
-  coefficients come from ``transient.assemble``, so both views share one linearisation
-  point); a zero slope (open check valve, loss-free valve) merges its two nodes, a shut
-  device is left out;
+  devices are built by ``network.two_ports``, as the transient's assembly builds them, so
+  both views share one linearisation point: ``frequency.linear_point``); a zero slope
+  (open check valve, loss-free valve) merges its two nodes, a shut device is left out;
 * turbine (card model ``francis_turbine``): a conductance g = dQ/dH of its hill chart at
   its steady gate and synchronous speed (``elements.turbine.conductance``), a linear
   resistance 1/g at the operating point: the speed is held (the grid holds it) and the
@@ -40,13 +40,13 @@ from hydronet.elements import registry
 from hydronet.elements import surge_devices as sd_law
 from hydronet.elements import turbine as turbine_law
 from hydronet.elements import valve as valve_law
+from hydronet.elements.junction import DEMAND_MODELS
+from hydronet.elements.registry import JUNCTION, RESERVOIR, TANK
 from hydronet.errors import InputError, ModelError
+from hydronet.frequency.linear_point import linear_point
 from hydronet.network.catalogue import device_parameters
 from hydronet.network.model import Network
 from hydronet.steady import SteadyState, steady
-from hydronet.transient.assemble import DEMAND_MODELS, assemble
-from hydronet.transient.grid import make_grid
-from hydronet.transient.state import JUNCTION, RESERVOIR, TANK
 from hydronet.units import G
 
 FIXED = -1  # index of a node whose head is fixed (a reservoir, or shorted to one)
@@ -99,11 +99,8 @@ class NetworkAdmittance:
         self.without = frozenset(without)
         for link in self.without:
             net.link_kind(link)
-        lengths = net.pipes["length"]
-        one_segment = make_grid(lengths, net.pipes["wave_speed"],
-                                dt=10.0 * float((lengths / net.pipes["wave_speed"]).max()))
-        model = assemble(net, self.state, one_segment, demand_model)
-        self.model = model  # the transient's assembly: the linearisation point
+        model = linear_point(net, self.state, demand_model)
+        self.model = model  # the linearisation point (nodes, pipes, devices at the steady state)
         self._group = _merge_shorts(model, self._device_conductances(model))
         self._build(model, net)
         self._shunts = []
@@ -277,7 +274,7 @@ class NetworkAdmittance:
         pipe_ids = model.pipe_ids
         pipes = net.pipes.loc[pipe_ids]
         flows = self.state.flow.reindex(pipe_ids).to_numpy(dtype=float)
-        hf = model.pipes.R * flows * np.abs(flows)  # one segment: p_R is the pipe's h_f/(Q|Q|)
+        hf = model.pipes.R * flows * np.abs(flows)  # R is the whole pipe's h_f/(Q|Q|)
         exponent = pipe_law.TRANSIENT_LOSS_EXPONENT  # the law the transient steps
         length = pipes["length"].to_numpy(dtype=float)
         dia = pipes["diameter"].to_numpy(dtype=float)

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydronet.network.time_step import auto_dt
+
 NEWTON_ITERATIONS = 80
 GROWTH_RESOLUTION = 0.05  # 1/s: slower growth (doubling in more than 14 s) is not resolved.
 # With steady (frequency-independent) friction the network's higher modes are barely damped
@@ -210,9 +212,7 @@ NYQUIST_SHARE = 0.98  # the search's default top: this share of the grid's Nyqui
 def grid_nyquist(net, dt: float | None = None) -> float:
     """The highest frequency [Hz] the transient's grid carries: 1/(2·dt), with dt the time
     step given or the one ``hydronet.Transient`` would choose for ``net``
-    (``transient.grid.auto_dt``)."""
-    from hydronet.transient.grid import auto_dt
-
+    (``network.time_step.auto_dt``, the rule the transient's grid uses)."""
     step = auto_dt(net.pipes["length"], net.pipes["wave_speed"]) if dt is None else dt
     return 0.5 / float(step)
 

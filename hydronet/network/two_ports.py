@@ -1,6 +1,6 @@
 """The zero-length two-port devices of a network at its steady state, each built from the
 network's tables and its card by its element module: the one copy the transient's assembly
-(``transient.assemble``) and the frequency view (``frequency.operating_point``) share.
+(``transient.assemble``) and the frequency view (``frequency.linear_point``) share.
 
 * valves: the opening τ0 that reproduces the steady head drop (``elements.valve``), the
   card's curve where the valve has one (``elements.valve_family``);
