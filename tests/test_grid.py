@@ -44,7 +44,7 @@ def test_auto_dt_meets_its_wave_speed_criteria(net3):
     assert choice.mean_adjustment <= grid_law.MAX_MEAN_ADJUSTMENT
     assert choice.criterion == "wave speeds"
     coarse = grid_law.make_grid(length, speed, 2.0 * choice.dt).adjustment.abs()
-    significant = grid_law._significant((length / speed).to_numpy(), length.to_numpy())
+    significant = grid_law.significant_pipes((length / speed).to_numpy(), length.to_numpy())
     w = np.where(significant, length.to_numpy(), 0.0)
     assert coarse.to_numpy() @ w / w.sum() > grid_law.MAX_MEAN_ADJUSTMENT
 

@@ -86,7 +86,7 @@ class Transient:
         From :func:`hydronet.load`.
     dt : float, optional
         Time step [s]. When omitted it is chosen when the run starts, from the network and
-        the events (:func:`hydronet.transient.grid.choose_dt`); ``sim.dt``, ``sim.grid``
+        the events (:func:`hydronet.network.time_step.choose_dt`); ``sim.dt``, ``sim.grid``
         and ``sim.dt_reason`` give the choice (recomputed if events are added), and
         ``Results.stats["dt_reason"]`` says which criterion set it. A given dt that
         resolves an event in fewer than 5 steps, or adjusts the wave speed of more than
