@@ -19,6 +19,12 @@ discrete transient equations are satisfied exactly at t = 0:
 
 Check-valve pipes get a zero-length check valve at their start, on a virtual node
 ``<pipe>#cv``; pumps get a discharge check valve unless told otherwise.
+
+What needs no grid is built by functions the frequency view shares (one copy, two views):
+the open pipes, virtual nodes, node table and demand balance by ``network.operating_point``,
+the devices' rows by ``network.two_ports``, each pipe's R by
+``elements.pipe.steady_resistance``; this module adds the grid (segments, points, lumped
+pipes), the clusters and the optional models, and packs the engine's tables.
 """
 
 from __future__ import annotations
