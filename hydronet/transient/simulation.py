@@ -26,6 +26,7 @@ from hydronet.errors import (
 from hydronet.network import pipe_points
 from hydronet.network.at_time import parse_time
 from hydronet.network.model import Network
+from hydronet.network.operating_point import pipe_closed
 from hydronet.steady import SteadyState, steady
 from hydronet.transient import controls as control_law
 from hydronet.transient import grid as grid_law
@@ -40,7 +41,6 @@ from hydronet.transient.acceptance import (
 )
 from hydronet.transient.assemble import (
     Model,
-    _pipe_closed,
     assemble,
     check_models,
     surge_devices,
@@ -86,7 +86,7 @@ class Transient:
         From :func:`hydronet.load`.
     dt : float, optional
         Time step [s]. When omitted it is chosen when the run starts, from the network and
-        the events (:func:`hydronet.transient.grid.choose_dt`); ``sim.dt``, ``sim.grid``
+        the events (:func:`hydronet.network.time_step.choose_dt`); ``sim.dt``, ``sim.grid``
         and ``sim.dt_reason`` give the choice (recomputed if events are added), and
         ``Results.stats["dt_reason"]`` says which criterion set it. A given dt that
         resolves an event in fewer than 5 steps, or adjusts the wave speed of more than
@@ -833,7 +833,7 @@ class Transient:
         status = self.net.pipes.at[pid, "status"]
         if status in ("closed", "cv"):
             return status == "closed"
-        return _pipe_closed(self.net, self._state(), pid)
+        return pipe_closed(self.net, self._state(), pid)
 
     def _is_running(self, pump: str) -> bool:
         """Whether ``pump`` runs in the steady state (open and passing flow)."""
