@@ -59,6 +59,13 @@ def is_dynamic(kind):
 
 
 @njit(cache=True, inline="always")
+def has_speed(kind):
+    """Whether kind's speed ratio is an unknown of its cluster's Newton (elements.registry.
+    SPEED); the others' speed equation is the identity α = α_old, left out of the solve."""
+    return kind in (PUMP, TURBINE)
+
+
+@njit(cache=True, inline="always")
 def pre_step(t, devices):
     """Every device's own per-step update at time ``t`` [s] before the cluster solves
     (after its opening schedule): a check valve's disc travelling shut, a pump's trip, a

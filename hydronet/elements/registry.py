@@ -37,6 +37,7 @@ DEVICE_KINDS: dict[int, tuple[str, ModuleType]] = {
     RIGID: ("rigid_column", rigid_column),  # a short pipe lumped: inertance and friction
 }
 DYNAMIC = frozenset({PILOT})  # kinds with internal state advanced inside the step
+SPEED = frozenset({PUMP, TURBINE})  # kinds with a speed ratio among the cluster's unknowns
 
 # ---- surge devices at nodes: model name -> (code, module)
 SURGE_TANK, ONE_WAY_TANK, AIR_VESSEL, RELIEF_VALVE, AIR_VALVE, SURGE_ANTICIPATOR = range(6)

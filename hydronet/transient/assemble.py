@@ -41,7 +41,7 @@ from hydronet.elements import turbine as turbine_law
 from hydronet.elements import unsteady_friction as uf_law
 from hydronet.elements import valve as valve_law
 from hydronet.elements.junction import CUT_OFF_FLOW
-from hydronet.elements.registry import CHECK, PILOT, PUMP, RIGID, TURBINE, VALVE
+from hydronet.elements.registry import CHECK, PILOT, PUMP, RIGID, SPEED, TURBINE, VALVE
 from hydronet.errors import InputError, ModelError
 from hydronet.network.model import Network
 from hydronet.steady import SteadyState
@@ -372,8 +372,9 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
     device_index = {did: j for j, did in enumerate(dev.ids)}
     for j, did in enumerate(dev.pilot_devices):  # the transient carries the main flow
         d_q[device_index[did]] = dev.pilot_q1[j]
-    clusters = _clusters(n_nodes, dev)
-    c_noff, c_nodes, c_doff, c_devs, n_cluster, d_lu, d_ld, c_size = clusters
+    clusters = _clusters(n_nodes, dev, list(lumped_sections.values()))
+    c_noff, c_nodes, c_doff, c_devs, n_cluster, d_lu, d_ld, c_coff, c_chain, c_size, \
+        c_solved = clusters
     nd = len(dev.ids)
     tank_nodes = n_type == K.TANK  # a tank's share of compliance joins its plan area
     n_area[tank_nodes] += n_cap[tank_nodes]
@@ -404,7 +405,8 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         d_kspeed=np.array(dev.kspeed), d_tab=np.array(dev.tab, np.int64),
         wh=np.concatenate(wh_tabs) if wh_tabs else np.zeros(pump_law.SUTER_POINTS),
         wb=np.concatenate(wb_tabs) if wb_tabs else np.zeros(pump_law.SUTER_POINTS),
-        c_noff=c_noff, c_nodes=c_nodes, c_doff=c_doff, c_devs=c_devs,
+        c_noff=c_noff, c_nodes=c_nodes, c_doff=c_doff, c_devs=c_devs, c_coff=c_coff,
+        c_chain=c_chain,
         d_tau0=np.array(dev.tau0), d_ctime=np.array(dev.ctime),
         d_cstart=np.full(nd, np.inf), d_nu=np.array(dev.nu, np.int64),
         d_nd=np.array(dev.nd, np.int64), d_pilot=np.array(dev.pilot_index, np.int64),
@@ -418,6 +420,7 @@ def assemble(net: Network, state: SteadyState, grid: Grid, demand_model: str = "
         n_hback=n_H.copy(),
     )
     arrays["c_size"] = int(c_size)
+    arrays["c_solved"] = int(c_solved)
     arrays.update(_extended_arrays(net, grid, moc_pipes, flows, arrays, friction, cavitation,
                                    temperature, gas_fraction, psi, duration))
     families = _families(arrays)
@@ -457,7 +460,7 @@ _FAMILY_KEYS = {  # assemble's working names of the arrays -> (family, field)
                     inert="d_inert", q_prev="d_qprev", q_prev2="d_qprev2"),
     "pilots": dict(par="pilot_par", z="pilot_z", side="pilot_side"),
     "clusters": dict(noff="c_noff", nodes="c_nodes", doff="c_doff", devs="c_devs",
-                     size="c_size"),
+                     coff="c_coff", chain="c_chain", size="c_size", solved="c_solved"),
     "models": dict(mode="x_mode", par="x_par", uf="p_uf", w_e="w_e", w_g="w_g", w_y="w_y",
                    w_yu="w_yu", pt="pt", pt_t="pt_t", nv="nv", nv_t="nv_t",
                    vapour_gauge_head="vapour_gauge_head"),
@@ -796,14 +799,19 @@ class _Devices:
             getattr(self, name).append(value)
 
 
-def _clusters(n_nodes: int, dev: _Devices):
-    """Group nodes joined by devices. Returns CSR arrays, node->cluster map, local indices."""
+def _clusters(n_nodes: int, dev: _Devices, chains: list[list[int]]):
+    """Group nodes joined by devices. Returns CSR arrays, node->cluster map, local indices,
+    the lumped pipes of each cluster (``chains``: each lumped pipe's sections' device
+    indices, start to end) as CSR pairs (first section's position in the cluster's
+    devices, sections), the largest cluster's unknowns and its largest linear system
+    (``state.Clusters.solved``)."""
     g = nx.Graph()
     for j in range(len(dev.ids)):
         g.add_edge(dev.nu[j], dev.nd[j])
     comps = [sorted(c) for c in nx.connected_components(g)]
     n_cluster = np.full(n_nodes, -1, np.int64)
     local = {}
+    position = np.zeros(len(dev.ids), np.int64)  # each device's place in its cluster's list
     c_nodes, c_noff, c_devs, c_doff = [], [0], [], [0]
     dev_of = {}
     for j in range(len(dev.ids)):
@@ -815,15 +823,32 @@ def _clusters(n_nodes: int, dev: _Devices):
         c_nodes += comp
         c_noff.append(len(c_nodes))
         devs = sorted(j for node in comp for j in dev_of.get(node, []))
+        position[devs] = np.arange(len(devs))
         c_devs += devs
         c_doff.append(len(c_devs))
     d_lu = np.array([local[n] for n in dev.nu], np.int64)
     d_ld = np.array([local[n] for n in dev.nd], np.int64)
-    size = max([(c_noff[i + 1] - c_noff[i]) + 2 * (c_doff[i + 1] - c_doff[i])
-                for i in range(len(comps))], default=1)
+    # each lumped pipe's sections are consecutive devices (added so) joined at its own
+    # virtual nodes: consecutive in its cluster's list too; the Newton eliminates the
+    # sections' flows and the virtual nodes' heads along the chain
+    by_cluster: list[list[int]] = [[] for _ in comps]
+    for sections in chains:
+        first = position[sections[0]]
+        if list(position[sections]) != list(range(first, first + len(sections))):
+            raise AssertionError("a lumped pipe's sections are not consecutive devices")
+        by_cluster[n_cluster[dev.nu[sections[0]]]] += [int(first), len(sections)]
+    c_coff = np.concatenate([[0], np.cumsum([len(b) // 2 for b in by_cluster])])
+    c_chain = np.array([v for b in by_cluster for v in b], np.int64)
+    n_nodes_c, n_devs_c = np.diff(c_noff), np.diff(c_doff)
+    size = max((n_nodes_c + 2 * n_devs_c).tolist(), default=1)
+    speed = np.zeros(len(comps), np.int64)
+    for c, kind in zip(n_cluster[np.array(dev.nu, np.int64)], dev.kind, strict=True):
+        speed[c] += kind in SPEED
+    eliminated = np.array([sum(2 * m - 1 for m in b[1::2]) for b in by_cluster], np.int64)
+    solved = max((n_nodes_c + n_devs_c + speed - eliminated).tolist(), default=1)
     return (np.array(c_noff, np.int64), np.array(c_nodes, np.int64),
             np.array(c_doff, np.int64), np.array(c_devs, np.int64), n_cluster,
-            d_lu, d_ld, size)
+            d_lu, d_ld, c_coff.astype(np.int64), c_chain, size, max(solved, 1))
 
 
 def check_supply(model: Model, openings: dict[int, tuple[np.ndarray, np.ndarray]],

@@ -184,9 +184,13 @@ def pipe_interiors(p_off, p_B, p_iB, p_R, H, Q, Hn, Qn, Hmax, Hmin):
 class Scratch(NamedTuple):
     """Work arrays of one :func:`advance` call (allocated once per call)."""
 
-    a: np.ndarray  # (size, size) a cluster's Jacobian
+    a: np.ndarray  # (solved, solved) the Jacobian of a cluster's linear system
     x: np.ndarray  # (size) its unknowns: node heads [m], device flows [m³/s], speeds [-]
     f: np.ndarray  # (size) its residuals, then the Newton step
+    om: np.ndarray  # int64 (size) each unknown's row and column in ``a`` (-1: eliminated
+    #                 along a lumped pipe, or the speed of a device that has none)
+    ch: np.ndarray  # (4, size) the lumped chains' elimination (CH_* rows), and the
+    #                 right-hand side of the system in ``a`` (row CH_RHS)
     sd_lo: np.ndarray  # (size) bracket of a surge-device node's head [m]
     sd_hi: np.ndarray
     h_cut: np.ndarray  # (size) the head a pocket's first node is held at [m] (NaN: none)
@@ -203,11 +207,18 @@ class Scratch(NamedTuple):
     pilot_p: np.ndarray  # (valves, 2) the port pressures [Pa] it was advanced with
 
 
+# rows of Scratch.ch: a chain unknown's pivot after the forward sweep, its response to
+# the first and to the last end node's head, and the right-hand side of the system in ``a``
+CH_B, CH_Z0, CH_Z1, CH_RHS = 0, 1, 2, 3
+
+
 @njit(cache=True)
-def scratch_for(size, n_nodes, z):
-    """Work arrays for :func:`advance`: ``size`` the largest cluster's unknowns, ``z`` the
-    pilot valves' state rows (fields in :class:`Scratch` order)."""
-    return Scratch(np.zeros((size, size)), np.zeros(size), np.zeros(size), np.zeros(size),
+def scratch_for(size, solved, n_nodes, z):
+    """Work arrays for :func:`advance`: ``size`` the largest cluster's unknowns, ``solved``
+    its largest linear system (``Clusters.solved``), ``z`` the pilot valves' state rows
+    (fields in :class:`Scratch` order)."""
+    return Scratch(np.zeros((solved, solved)), np.zeros(size), np.zeros(size),
+                   np.zeros(size, np.int64), np.zeros((4, size)), np.zeros(size),
                    np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(size, np.int64),
                    np.zeros((size, dispatch.N_ROW)), np.zeros(size),
                    np.zeros(size), np.full(n_nodes, np.nan),
@@ -334,22 +345,22 @@ def _given_heads(c, cmode, cl, nodes, nv, h_cut, given):
 
 
 @njit(cache=True, inline="always")
-def _tank_row(i, g, h, dt, nodes, f, a):
+def _tank_row(i, g, h, dt, nodes, f):
     """Tank ``g``'s continuity row (cluster node ``i``) in :func:`solve_cluster` at head
-    ``h`` [m], with storage; at its bottom (``Nodes.lim`` -1) with the level held at
-    ``h_lo`` (outlet shut). A tank held at its top (1) or admitting air (-2) has its head
-    given instead (:func:`_given_heads`: the overflow or the air takes what its continuity
-    leaves; ``tank_admitting``: the admitted air is storage below the bottom)."""
+    ``h`` [m], with storage, into ``f[i]``; returns its derivative in ``h``. At its bottom
+    (``Nodes.lim`` -1) with the level held at ``h_lo`` (outlet shut). A tank held at its
+    top (1) or admitting air (-2) has its head given instead (:func:`_given_heads`: the
+    overflow or the air takes what its continuity leaves; ``tank_admitting``: the admitted
+    air is storage below the bottom)."""
     nodes_lim = nodes.lim
     level = max(nodes.H[g], nodes.h_lo[g])
     if nodes_lim[g] == -1:
         f[i] = nodes.Cn[g] - nodes.S[g] * h - nodes.area[g] * (nodes.h_lo[g] - level) / dt \
             - nodes.qx[g]
-        a[i, i] = -nodes.S[g]
-    else:
-        f[i] = nodes.Cn[g] - nodes.S[g] * h - nodes.area[g] * (h - level) / dt - nodes.qx[g] \
-            - nodes.air[g] / dt
-        a[i, i] = -nodes.S[g] - nodes.area[g] / dt
+        return -nodes.S[g]
+    f[i] = nodes.Cn[g] - nodes.S[g] * h - nodes.area[g] * (h - level) / dt - nodes.qx[g] \
+        - nodes.air[g] / dt
+    return -nodes.S[g] - nodes.area[g] / dt
 
 
 @njit(cache=True, inline="always")
@@ -436,14 +447,151 @@ def _tank_tally(g, dt, nodes):
         nodes.air_max[g] = max(nodes.air_max[g], nodes.air_new[g])
 
 
+@njit(cache=True, inline="always")
+def _system_rows(c0, c1, nn, nd, devs, chain, devices_ld, devices_type, om):
+    """Number the unknowns of a cluster (``nn`` nodes, devices ``devs``, its lumped pipes
+    ``chain[2 r]``, ``chain[2 r + 1]`` for r in [c0, c1): first section's place in
+    ``devs``, sections) in the linear system of its Newton iteration: ``om[k]`` the row
+    and column of unknown k, -1 if it is not in the system. In: the nodes' heads and the
+    devices' flows in their order, less each lumped pipe's section flows and inner heads
+    (eliminated along the chain, :func:`_chain_condense`), then the speeds of the kinds
+    that have one (``dispatch.has_speed``; the others' speed row is the identity
+    α = α_old, whose Newton step is -(α - α_old)). Returns the system's size; without
+    lumped pipes and speeds the numbering is the identity, so the system is the full one
+    less its identity rows, which elimination with partial pivoting never touched."""
+    for k in range(nn + nd):
+        om[k] = 0
+    for r in range(c0, c1):
+        j0 = chain[2 * r]
+        for k in range(chain[2 * r + 1]):
+            om[nn + j0 + k] = -1
+            if k < chain[2 * r + 1] - 1:
+                om[devices_ld[devs[j0 + k]]] = -1
+    count = 0
+    for k in range(nn + nd):
+        if om[k] == 0:
+            om[k] = count
+            count += 1
+    for j in range(nd):
+        if dispatch.has_speed(devices_type[devs[j]]):
+            om[nn + nd + j] = count
+            count += 1
+        else:
+            om[nn + nd + j] = -1
+    return count
+
+
+@njit(cache=True, inline="always")
+def _chain_unknown(t, j0, nn, devs, devices_ld):
+    """The cluster unknown at place ``t`` along a lumped pipe whose first section is at
+    place ``j0`` of the cluster's devices ``devs``: q_1, h_1, q_2, ..., h_(m-1), q_m (a
+    section's flow at even ``t``, the inner node after it at odd ``t``)."""
+    if t % 2 == 0:
+        return nn + j0 + t // 2
+    return devices_ld[devs[j0 + t // 2]]
+
+
+@njit(cache=True, inline="always")
+def _chain_upper(t, j0, k, rows, given):
+    """The derivative of the row at place ``t`` along a lumped pipe (unknown ``k``) in the
+    next unknown: a section's in its end head (``ROW_FD``), an inner node's continuity in
+    the next section's flow (-1; 0 if the node's head is held)."""
+    if t % 2 == 0:
+        return rows[j0 + t // 2, dispatch.ROW_FD]
+    return -1.0 if np.isnan(given[k]) else 0.0
+
+
+@njit(cache=True, inline="always")
+def _chain_condense(j0, m, nn, devs, rows, given, devices_lu, devices_ld, om, f, ch, a):
+    """Eliminate a lumped pipe's 2 m - 1 unknowns (its ``m`` sections' flows from place
+    ``j0`` of ``devs`` on, the heads of its inner nodes) from its cluster's Newton step.
+
+    Along the pipe the Jacobian is tridiagonal (elements.rigid_column: a section's row
+    couples its flow to its two end heads, an inner node's continuity its head to the
+    flows on either side), coupled to the rest only through its two end nodes e0, e1. Its
+    rows T y = r - u0 Δh_e0 - u1 Δh_e1 are solved by a forward sweep and back
+    substitution without pivoting (the pivots keep the sign of the diagonal, all
+    negative, and grow in size: -dQ/dt terms and storage), for the right-hand side r
+    (``f``, in place: w), and the unit vectors at either end (z0, z1), in O(m). Into the
+    end nodes' continuity rows of ``a`` and ``ch[CH_RHS]`` goes what the pipe's end
+    flows, y_first = w - fu z0 Δh_e0 - fd z1 Δh_e1 (y_last alike), put there: the pipe as
+    one two-port with its exact derivatives. :func:`_chain_expand` gives y once the
+    end heads' steps are known."""
+    ch_b = ch[CH_B]
+    z0 = ch[CH_Z0]
+    z1 = ch[CH_Z1]
+    rhs = ch[CH_RHS]
+    prev = nn + j0
+    ch_b[prev] = rows[j0, dispatch.ROW_FQ]
+    z0[prev] = 1.0
+    up = rows[j0, dispatch.ROW_FD]
+    for t in range(1, 2 * m - 1):
+        k = _chain_unknown(t, j0, nn, devs, devices_ld)
+        if t % 2 == 0:
+            diag = rows[j0 + t // 2, dispatch.ROW_FQ]
+            low = rows[j0 + t // 2, dispatch.ROW_FU]
+        else:
+            diag = ch_b[k]  # the inner node's continuity in its head (its row's)
+            low = 1.0 if np.isnan(given[k]) else 0.0
+        w = low / ch_b[prev]
+        ch_b[k] = diag - w * up
+        f[k] -= w * f[prev]
+        z0[k] = -w * z0[prev]
+        up = _chain_upper(t, j0, k, rows, given)
+        prev = k
+    last = nn + j0 + m - 1
+    f[last] /= ch_b[last]
+    z0[last] /= ch_b[last]
+    z1[last] = 1.0 / ch_b[last]
+    after = last
+    for t in range(2 * m - 3, -1, -1):
+        k = _chain_unknown(t, j0, nn, devs, devices_ld)
+        up = _chain_upper(t, j0, k, rows, given)
+        f[k] = (f[k] - up * f[after]) / ch_b[k]
+        z0[k] = (z0[k] - up * z0[after]) / ch_b[k]
+        z1[k] = -up * z1[after] / ch_b[k]
+        after = k
+    first = nn + j0
+    e0 = devices_lu[devs[j0]]
+    e1 = devices_ld[devs[j0 + m - 1]]
+    fu = rows[j0, dispatch.ROW_FU]
+    fd = rows[j0 + m - 1, dispatch.ROW_FD]
+    if np.isnan(given[e0]):  # e0's continuity loses q_1 (a[e0, q_1] = -1)
+        a[om[e0], om[e0]] += fu * z0[first]
+        a[om[e0], om[e1]] += fd * z1[first]
+        rhs[om[e0]] += f[first]
+    if np.isnan(given[e1]):  # e1's gains q_m
+        a[om[e1], om[e0]] -= fu * z0[last]
+        a[om[e1], om[e1]] -= fd * z1[last]
+        rhs[om[e1]] -= f[last]
+
+
+@njit(cache=True, inline="always")
+def _chain_expand(j0, m, nn, devs, rows, devices_lu, devices_ld, om, f, ch):
+    """The Newton step of a lumped pipe's eliminated unknowns (:func:`_chain_condense`)
+    into ``f``, from its end heads' steps (in ``f`` already)."""
+    z0 = ch[CH_Z0]
+    z1 = ch[CH_Z1]
+    s0 = rows[j0, dispatch.ROW_FU] * f[devices_lu[devs[j0]]]
+    s1 = rows[j0 + m - 1, dispatch.ROW_FD] * f[devices_ld[devs[j0 + m - 1]]]
+    for t in range(2 * m - 1):
+        k = _chain_unknown(t, j0, nn, devs, devices_ld)
+        f[k] -= s0 * z0[k] + s1 * z1[k]
+
+
 @njit(cache=True)
 def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     """Newton solve of cluster ``c`` of nodes joined by devices; writes heads, flows,
     speeds (the engine's tables, ``transient.state``; ``s`` the :class:`Scratch`).
 
     Unknowns: the head of every cluster node, then every device's flow, then every
-    device's speed ratio (a trivial identity for non-pumps); each device's two equations
-    come from its kind (``elements.dispatch.cluster_rows``). Returns True on convergence.
+    device's speed ratio (a trivial identity for all but pumps and turbines); each
+    device's two equations come from its kind (``elements.dispatch.cluster_rows``).
+    Returns True on convergence. Each Newton step solves a smaller linear system
+    (:func:`_system_rows`): the identity rows of the speeds are left out, and each lumped
+    pipe's section flows and inner heads are eliminated along its chain in O(sections)
+    (:func:`_chain_condense`), so the dense solve (``gauss_solve``) sees the pipe as one
+    two-port between its end nodes; its cost does not grow with the pipe's sections.
     With a cavity model: a junction pinned at vapour (DVCM, nv[g, NV_FIX]) is held at its
     vapour head; a DGCM junction's free gas adds (C3/(H - H_v) - E)/(ψ dt) to its
     continuity. A junction with lumped pipes' compliance (``Nodes.cap``, rigid-column
@@ -514,6 +662,15 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     d0 = cl_doff[c]
     nd = cl_doff[c + 1] - d0
     n = nn + 2 * nd
+    devs = cl_devs[d0:d0 + nd]
+    cl_chain = cl.chain
+    c0 = cl.coff[c]
+    c1 = cl.coff[c + 1]
+    om = s.om
+    ch = s.ch
+    ch_b = ch[CH_B]
+    rhs = ch[CH_RHS]
+    m_sys = _system_rows(c0, c1, nn, nd, devs, cl_chain, devices_ld, devices.type, om)
     has_tank = False
     for i in range(nn):
         x[i] = nodes_H[cl_nodes[n0 + i]]
@@ -545,7 +702,8 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
         for _it in range(60):
             for i in range(n):
                 f[i] = 0.0
-                for j in range(n):
+            for i in range(m_sys):
+                for j in range(m_sys):
                     a[i, j] = 0.0
             for i in range(nn):
                 g = cl_nodes[n0 + i]
@@ -553,30 +711,33 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                 kind = nodes_type[g]
                 if not np.isnan(given[i]):  # held (_given_heads): a reservoir, a tank at
                     f[i] = h - given[i]  # its top or admitting air, a pinned cavity, a
-                    a[i, i] = 1.0  #       pocket cut off (its devices carry no flow)
+                    dii = 1.0  #           pocket cut off (its devices carry no flow)
                 elif kind == TANK:
-                    _tank_row(i, g, h, dt, nodes, f, a)
+                    dii = _tank_row(i, g, h, dt, nodes, f)
                 else:
                     qo, dqo = orifice(h - nodes_z[g], nodes_ko[g])
                     f[i] = nodes_Cn[g] - nodes_S[g] * h - nodes_qd[g] - qo - nodes_qx[g]
-                    a[i, i] = -nodes_S[g] - dqo
+                    dii = -nodes_S[g] - dqo
                     if nodes_cap[g] > 0.0:  # lumped pipes' compliance (rigid_column)
                         f[i] -= nodes_cap[g] * rate(h, nodes_H[g], nodes_h_back[g], dt)
-                        a[i, i] -= 1.5 * nodes_cap[g] / dt
+                        dii -= 1.5 * nodes_cap[g] / dt
                     if surge_at_node[g] >= 0:
                         m = surge_at_node[g]
                         qs, dqs = dispatch.surge_flow(surge_kind[m], h, surge_par[m],
                                                       surge_st[m], dt)
                         f[i] -= qs
-                        a[i, i] -= dqs
+                        dii -= dqs
                     if cmode == DGCM:
                         y = max(h - nv[g, NV_HV], GAS_HEAD_FLOOR)
                         pdt = psi * dt
                         ee = nv[g, NV_VOL] + dt * (1.0 - psi) * nv[g, NV_RATE]
                         f[i] += (nv[g, NV_C3] / y - ee) / pdt
-                        a[i, i] -= nv[g, NV_C3] / (y * y * pdt)
-            if not dispatch.cluster_rows(cl_devs[d0:d0 + nd], nn, dt, x, given, rows,
-                                         devices):
+                        dii -= nv[g, NV_C3] / (y * y * pdt)
+                if om[i] >= 0:
+                    a[om[i], om[i]] = dii
+                else:  # a lumped pipe's inner node: its row is eliminated along the chain
+                    ch_b[i] = dii
+            if not dispatch.cluster_rows(devs, nn, dt, x, given, rows, devices):
                 return False
             for j in range(nd):
                 d = cl_devs[d0 + j]
@@ -585,22 +746,29 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                 rq = nn + j
                 ra = nn + nd + j
                 q = x[rq]
+                oq = om[rq]  # -1: a lumped pipe's section, stamped by _chain_condense
                 if np.isnan(given[iu]):  # the node's continuity decides: the flow enters
                     f[iu] -= q
-                    a[iu, rq] -= 1.0
+                    if oq >= 0:
+                        a[om[iu], oq] -= 1.0
                 if np.isnan(given[idn]):
                     f[idn] += q
-                    a[idn, rq] += 1.0
+                    if oq >= 0:
+                        a[om[idn], oq] += 1.0
                 f[rq] = rows[j, dispatch.ROW_F]
-                a[rq, iu] += rows[j, dispatch.ROW_FU]
-                a[rq, idn] += rows[j, dispatch.ROW_FD]
-                a[rq, rq] = rows[j, dispatch.ROW_FQ]
-                a[rq, ra] = rows[j, dispatch.ROW_FA]
                 f[ra] = rows[j, dispatch.ROW_G]
-                a[ra, rq] = rows[j, dispatch.ROW_GQ]
-                a[ra, ra] = rows[j, dispatch.ROW_GA]
-                a[ra, iu] += rows[j, dispatch.ROW_GU]
-                a[ra, idn] += rows[j, dispatch.ROW_GD]
+                if oq < 0:
+                    continue
+                a[oq, om[iu]] += rows[j, dispatch.ROW_FU]
+                a[oq, om[idn]] += rows[j, dispatch.ROW_FD]
+                a[oq, oq] = rows[j, dispatch.ROW_FQ]
+                oa = om[ra]  # -1: no speed (its row the identity α = α_old, step 0)
+                if oa >= 0:
+                    a[oq, oa] = rows[j, dispatch.ROW_FA]
+                    a[oa, oq] = rows[j, dispatch.ROW_GQ]
+                    a[oa, oa] = rows[j, dispatch.ROW_GA]
+                    a[oa, om[iu]] += rows[j, dispatch.ROW_GU]
+                    a[oa, om[idn]] += rows[j, dispatch.ROW_GD]
             for i in range(nn):  # a device node's continuity falls with its head: bracket it
                 if surge_at_node[cl_nodes[n0 + i]] >= 0:
                     if f[i] > 0.0:
@@ -609,8 +777,19 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                         sd_hi[i] = min(sd_hi[i], x[i])
             for i in range(n):
                 f[i] = -f[i]
-            if not gauss_solve(a, f, n):
+                if om[i] >= 0:
+                    rhs[om[i]] = f[i]
+            for r in range(c0, c1):
+                _chain_condense(cl_chain[2 * r], cl_chain[2 * r + 1], nn, devs, rows,
+                                given, devices_lu, devices_ld, om, f, ch, a)
+            if not gauss_solve(a, rhs, m_sys):
                 return False
+            for i in range(n):
+                if om[i] >= 0:
+                    f[i] = rhs[om[i]]
+            for r in range(c0, c1):
+                _chain_expand(cl_chain[2 * r], cl_chain[2 * r + 1], nn, devs, rows,
+                              devices_lu, devices_ld, om, f, ch)
             done = True
             for i in range(n):
                 x[i] += f[i]
@@ -1128,7 +1307,7 @@ def advance(step0, n_steps, dt, e, err):
     n_pipes = p_off.shape[0] - 1
     n_clusters = e_clusters.noff.shape[0] - 1
     n_devices = devices.type.shape[0]
-    s = scratch_for(e_clusters.size, n_nodes, e_pilots.z)
+    s = scratch_for(e_clusters.size, e_clusters.solved, n_nodes, e_pilots.z)
     H = pts_H
     Q = pts_Q
     Ha, Qa, Hb, Qb = pts_H, pts_Q, pts_Hn, pts_Qn

@@ -1102,14 +1102,22 @@ SHORT_PIPES = ("lump", "adjust")  # Transient(short_pipes=...): the treatments o
 
 
 def _largest_cluster(model: Model) -> dict:
-    """The largest device cluster: its nodes, devices and unknowns (its dense Newton's
-    size, ``Clusters.size``)."""
+    """The largest device cluster: its nodes, devices and unknowns (``Clusters.size``),
+    and the unknowns of the linear system its Newton solves per iteration (``solved``: the
+    lumped pipes' inner flows and heads eliminated along each chain, speeds only for
+    pumps and turbines); ``largest_solved`` that system's largest size over the clusters
+    (``Clusters.solved``)."""
     cl = model.clusters
     nodes, devs = np.diff(cl.noff), np.diff(cl.doff)
     if not len(nodes):
-        return dict(nodes=0, devices=0, unknowns=0)
+        return dict(nodes=0, devices=0, unknowns=0, solved=0, largest_solved=0)
     k = int(np.argmax(nodes + 2 * devs))
-    return dict(nodes=int(nodes[k]), devices=int(devs[k]), unknowns=int(nodes[k] + 2 * devs[k]))
+    kinds = model.devices.type[cl.devs[cl.doff[k]:cl.doff[k + 1]]]
+    sections = cl.chain[2 * cl.coff[k] + 1:2 * cl.coff[k + 1]:2]
+    solved = int(nodes[k] + devs[k] + np.isin(kinds, list(registry.SPEED)).sum()
+                 - (2 * sections - 1).sum())
+    return dict(nodes=int(nodes[k]), devices=int(devs[k]), unknowns=int(nodes[k] + 2 * devs[k]),
+                solved=solved, largest_solved=int(cl.solved))
 
 
 _COARSE_FIX = ("use a smaller dt, omit dt for the automatic choice, or pass "

@@ -159,7 +159,14 @@ class Clusters(NamedTuple):
     nodes: np.ndarray  # int64: engine nodes of each cluster
     doff: np.ndarray  # int64 (clusters + 1): offsets into devs
     devs: np.ndarray  # int64: devices of each cluster
+    coff: np.ndarray  # int64 (clusters + 1): offsets into chain (pairs) of each cluster's
+    #                   lumped pipes
+    chain: np.ndarray  # int64 (2 per lumped pipe): its first section's position in its
+    #                    cluster's devs, its number of sections (``elements.rigid_column``)
     size: int  # largest number of unknowns of a cluster (nodes + 2 devices)
+    solved: int  # largest linear system of a cluster's Newton iteration: its unknowns less
+    #              the lumped pipes' inner heads and flows (eliminated along each chain)
+    #              and the speeds of devices that have none
 
 
 class Schedules(NamedTuple):
@@ -317,7 +324,7 @@ INTEGER_FIELDS: dict[str, frozenset[str]] = {
     "Envelopes": frozenset({"step_max", "step_min"}),
     "Devices": frozenset({"type", "nu", "nd", "lu", "ld", "tau_sched", "cv", "cvs",
                           "speed_sched", "tripped", "tab", "pilot"}),
-    "Clusters": frozenset({"noff", "nodes", "doff", "devs"}),
+    "Clusters": frozenset({"noff", "nodes", "doff", "devs", "coff", "chain"}),
     "Models": frozenset({"mode", "pt_t", "nv_t"}),
     "SurgeDevices": frozenset({"at_node", "kind", "node"}),
     "Recorder": frozenset({"nodes", "pipes", "devs"}),
@@ -326,7 +333,7 @@ INTEGER_FIELDS: dict[str, frozenset[str]] = {
     "Schedules": frozenset({"off"}),
 }
 SCALAR_FIELDS: dict[str, dict[str, type]] = {  # fields that are numbers, not arrays
-    "Clusters": {"size": int},
+    "Clusters": {"size": int, "solved": int},
     "Models": {"vapour_gauge_head": float},
     "Recorder": {"every": int},
 }
