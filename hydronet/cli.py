@@ -202,11 +202,11 @@ def _parser() -> argparse.ArgumentParser:
                           "[limits] table (the sidecar's schema; without FILE: the "
                           "sidecar's own); prints the verdict and the worst rows, writes "
                           "acceptance.csv, exits with status 4 on a violation")
-    surge.add_argument("--short-pipes", choices=("lump", "adjust"), default="adjust",
+    surge.add_argument("--short-pipes", choices=("lump", "adjust"), default="lump",
                        help="pipes too short for the grid (wave speed beyond the tolerance "
-                            "at their best segment count): 'adjust' their wave speed "
-                            "(default) or 'lump' them as rigid-column sections (no wave "
-                            "speed changed, but a slower run)")
+                            "at their best segment count): 'lump' them as rigid-column "
+                            "sections (default: no wave speed changed) or 'adjust' their "
+                            "wave speed to whole segments")
     surge.add_argument("--wave-speed-tolerance", type=float, default=0.05, metavar="FRACTION",
                        help="largest wave-speed adjustment |a'/a - 1| kept on the grid "
                             "(default 0.05)")

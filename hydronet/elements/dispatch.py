@@ -189,6 +189,31 @@ def cluster_rows(devs, nn, dt, x, given, out, devices):
 
 
 @njit(cache=True, inline="always")
+def rigid_rows(devs, nn, dt, x, out, lu, ld, k, inert, q_prev, q_prev2):
+    """:func:`cluster_rows` of a cluster whose devices ``devs`` are all rigid columns (a
+    lumped pipe's sections, ``rigid_column.flow_row``), from the arrays of the Devices
+    fields they need (``lu``, ``ld`` the local end nodes, ``k`` the friction, ``inert`` the
+    inertance, ``q_prev``, ``q_prev2`` the flows at the step's start and a step earlier)
+    instead of the whole family (its every field is reference-counted on each call:
+    :func:`pre_step`). The speed row is the identity α = α_old, zero at the start."""
+    nd = devs.shape[0]
+    for j in range(nd):
+        d = devs[j]
+        f, fu, fd, fq = rigid_column.flow_row(x[nn + j], q_prev[d], q_prev2[d],
+                                              x[lu[d]], x[ld[d]], k[d], inert[d], dt)
+        out[j, ROW_F] = f
+        out[j, ROW_FU] = fu
+        out[j, ROW_FD] = fd
+        out[j, ROW_FQ] = fq
+        out[j, ROW_FA] = 0.0
+        out[j, ROW_G] = 0.0
+        out[j, ROW_GQ] = 0.0
+        out[j, ROW_GA] = 1.0
+        out[j, ROW_GU] = 0.0
+        out[j, ROW_GD] = 0.0
+
+
+@njit(cache=True, inline="always")
 def reopen_drive(d, alpha, devices):
     """Head [m] a shut check valve of device ``d`` sees beyond the node heads' difference:
     a pump's shut-off head at speed ratio ``alpha``; 0 for a check valve."""

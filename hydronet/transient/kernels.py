@@ -454,7 +454,7 @@ def _system_rows(c0, c1, nn, nd, devs, chain, devices_ld, devices_type, om):
     ``devs``, sections) in the linear system of its Newton iteration: ``om[k]`` the row
     and column of unknown k, -1 if it is not in the system. In: the nodes' heads and the
     devices' flows in their order, less each lumped pipe's section flows and inner heads
-    (eliminated along the chain, :func:`_chain_condense`), then the speeds of the kinds
+    (eliminated along the chain, :func:`_condense_chains`), then the speeds of the kinds
     that have one (``dispatch.has_speed``; the others' speed row is the identity
     α = α_old, whose Newton step is -(α - α_old)). Returns the system's size; without
     lumped pipes and speeds the numbering is the identity, so the system is the full one
@@ -482,101 +482,102 @@ def _system_rows(c0, c1, nn, nd, devs, chain, devices_ld, devices_type, om):
 
 
 @njit(cache=True, inline="always")
-def _chain_unknown(t, j0, nn, devs, devices_ld):
-    """The cluster unknown at place ``t`` along a lumped pipe whose first section is at
-    place ``j0`` of the cluster's devices ``devs``: q_1, h_1, q_2, ..., h_(m-1), q_m (a
-    section's flow at even ``t``, the inner node after it at odd ``t``)."""
-    if t % 2 == 0:
-        return nn + j0 + t // 2
-    return devices_ld[devs[j0 + t // 2]]
-
-
-@njit(cache=True, inline="always")
-def _chain_upper(t, j0, k, rows, given):
-    """The derivative of the row at place ``t`` along a lumped pipe (unknown ``k``) in the
-    next unknown: a section's in its end head (``ROW_FD``), an inner node's continuity in
-    the next section's flow (-1; 0 if the node's head is held)."""
-    if t % 2 == 0:
-        return rows[j0 + t // 2, dispatch.ROW_FD]
-    return -1.0 if np.isnan(given[k]) else 0.0
-
-
-@njit(cache=True, inline="always")
-def _chain_condense(j0, m, nn, devs, rows, given, devices_lu, devices_ld, om, f, ch, a):
-    """Eliminate a lumped pipe's 2 m - 1 unknowns (its ``m`` sections' flows from place
-    ``j0`` of ``devs`` on, the heads of its inner nodes) from its cluster's Newton step.
+def _condense_chains(c0, c1, chain, nn, devs, rows, given, devices_lu, devices_ld, om, f,
+                     ch, a):
+    """Eliminate each lumped pipe r in [c0, c1) of a cluster (``chain[2 r]`` the place of
+    its first section in ``devs``, ``chain[2 r + 1]`` its m sections) from the Newton
+    step: its 2 m - 1 unknowns q_1, h_1, q_2, ..., h_(m-1), q_m (the sections' flows, the
+    heads of its inner nodes).
 
     Along the pipe the Jacobian is tridiagonal (elements.rigid_column: a section's row
     couples its flow to its two end heads, an inner node's continuity its head to the
-    flows on either side), coupled to the rest only through its two end nodes e0, e1. Its
+    flows on either side), coupled to the rest only through its end nodes e0, e1. Its
     rows T y = r - u0 Δh_e0 - u1 Δh_e1 are solved by a forward sweep and back
-    substitution without pivoting (the pivots keep the sign of the diagonal, all
-    negative, and grow in size: -dQ/dt terms and storage), for the right-hand side r
-    (``f``, in place: w), and the unit vectors at either end (z0, z1), in O(m). Into the
-    end nodes' continuity rows of ``a`` and ``ch[CH_RHS]`` goes what the pipe's end
-    flows, y_first = w - fu z0 Δh_e0 - fd z1 Δh_e1 (y_last alike), put there: the pipe as
-    one two-port with its exact derivatives. :func:`_chain_expand` gives y once the
-    end heads' steps are known."""
+    substitution without pivoting (the pivots keep the sign of the diagonal, all negative,
+    and do not shrink: the -dQ/dt and storage terms), for the right-hand side r (``f``,
+    in place: w) and the unit vectors at either end (z0, z1), in O(m). Into the end
+    nodes' continuity rows of ``a`` and ``ch[CH_RHS]`` goes what the pipe's end flows,
+    y = w - fu z0 Δh_e0 - fd z1 Δh_e1, put there: the pipe as one two-port with its exact
+    derivatives. :func:`_expand_chains` gives y once the end heads' steps are known.
+    (Index arithmetic inline, no helper per unknown: each call of a compiled function
+    with an array argument is an atomic reference count.)"""
     ch_b = ch[CH_B]
     z0 = ch[CH_Z0]
     z1 = ch[CH_Z1]
     rhs = ch[CH_RHS]
-    prev = nn + j0
-    ch_b[prev] = rows[j0, dispatch.ROW_FQ]
-    z0[prev] = 1.0
-    up = rows[j0, dispatch.ROW_FD]
-    for t in range(1, 2 * m - 1):
-        k = _chain_unknown(t, j0, nn, devs, devices_ld)
-        if t % 2 == 0:
-            diag = rows[j0 + t // 2, dispatch.ROW_FQ]
-            low = rows[j0 + t // 2, dispatch.ROW_FU]
-        else:
-            diag = ch_b[k]  # the inner node's continuity in its head (its row's)
-            low = 1.0 if np.isnan(given[k]) else 0.0
-        w = low / ch_b[prev]
-        ch_b[k] = diag - w * up
-        f[k] -= w * f[prev]
-        z0[k] = -w * z0[prev]
-        up = _chain_upper(t, j0, k, rows, given)
-        prev = k
-    last = nn + j0 + m - 1
-    f[last] /= ch_b[last]
-    z0[last] /= ch_b[last]
-    z1[last] = 1.0 / ch_b[last]
-    after = last
-    for t in range(2 * m - 3, -1, -1):
-        k = _chain_unknown(t, j0, nn, devs, devices_ld)
-        up = _chain_upper(t, j0, k, rows, given)
-        f[k] = (f[k] - up * f[after]) / ch_b[k]
-        z0[k] = (z0[k] - up * z0[after]) / ch_b[k]
-        z1[k] = -up * z1[after] / ch_b[k]
-        after = k
-    first = nn + j0
-    e0 = devices_lu[devs[j0]]
-    e1 = devices_ld[devs[j0 + m - 1]]
-    fu = rows[j0, dispatch.ROW_FU]
-    fd = rows[j0 + m - 1, dispatch.ROW_FD]
-    if np.isnan(given[e0]):  # e0's continuity loses q_1 (a[e0, q_1] = -1)
-        a[om[e0], om[e0]] += fu * z0[first]
-        a[om[e0], om[e1]] += fd * z1[first]
-        rhs[om[e0]] += f[first]
-    if np.isnan(given[e1]):  # e1's gains q_m
-        a[om[e1], om[e0]] -= fu * z0[last]
-        a[om[e1], om[e1]] -= fd * z1[last]
-        rhs[om[e1]] -= f[last]
+    for r in range(c0, c1):
+        j0 = chain[2 * r]
+        m = chain[2 * r + 1]
+        prev = nn + j0
+        ch_b[prev] = rows[j0, dispatch.ROW_FQ]
+        z0[prev] = 1.0
+        up = rows[j0, dispatch.ROW_FD]  # row prev's derivative in the next unknown
+        for t in range(1, 2 * m - 1):
+            j = j0 + t // 2
+            if t % 2 == 0:  # section j's flow
+                k = nn + j
+                diag = rows[j, dispatch.ROW_FQ]
+                low = rows[j, dispatch.ROW_FU]
+                nxt = rows[j, dispatch.ROW_FD]
+            else:  # the inner node after section j (its diagonal set with its row)
+                k = devices_ld[devs[j]]
+                diag = ch_b[k]
+                free = np.isnan(given[k])
+                low = 1.0 if free else 0.0
+                nxt = -1.0 if free else 0.0
+            w = low / ch_b[prev]
+            ch_b[k] = diag - w * up
+            f[k] -= w * f[prev]
+            z0[k] = -w * z0[prev]
+            up = nxt
+            prev = k
+        last = nn + j0 + m - 1
+        f[last] /= ch_b[last]
+        z0[last] /= ch_b[last]
+        z1[last] = 1.0 / ch_b[last]
+        after = last
+        for t in range(2 * m - 3, -1, -1):
+            j = j0 + t // 2
+            if t % 2 == 0:
+                k = nn + j
+                up = rows[j, dispatch.ROW_FD]
+            else:
+                k = devices_ld[devs[j]]
+                up = -1.0 if np.isnan(given[k]) else 0.0
+            f[k] = (f[k] - up * f[after]) / ch_b[k]
+            z0[k] = (z0[k] - up * z0[after]) / ch_b[k]
+            z1[k] = -up * z1[after] / ch_b[k]
+            after = k
+        first = nn + j0
+        o0 = om[devices_lu[devs[j0]]]
+        o1 = om[devices_ld[devs[j0 + m - 1]]]
+        fu = rows[j0, dispatch.ROW_FU]
+        fd = rows[j0 + m - 1, dispatch.ROW_FD]
+        if np.isnan(given[devices_lu[devs[j0]]]):  # e0's continuity loses q_1
+            a[o0, o0] += fu * z0[first]
+            a[o0, o1] += fd * z1[first]
+            rhs[o0] += f[first]
+        if np.isnan(given[devices_ld[devs[j0 + m - 1]]]):  # e1's gains q_m
+            a[o1, o0] -= fu * z0[last]
+            a[o1, o1] -= fd * z1[last]
+            rhs[o1] -= f[last]
 
 
 @njit(cache=True, inline="always")
-def _chain_expand(j0, m, nn, devs, rows, devices_lu, devices_ld, om, f, ch):
-    """The Newton step of a lumped pipe's eliminated unknowns (:func:`_chain_condense`)
+def _expand_chains(c0, c1, chain, nn, devs, rows, devices_lu, devices_ld, f, ch):
+    """The Newton step of each lumped pipe's eliminated unknowns (:func:`_condense_chains`)
     into ``f``, from its end heads' steps (in ``f`` already)."""
     z0 = ch[CH_Z0]
     z1 = ch[CH_Z1]
-    s0 = rows[j0, dispatch.ROW_FU] * f[devices_lu[devs[j0]]]
-    s1 = rows[j0 + m - 1, dispatch.ROW_FD] * f[devices_ld[devs[j0 + m - 1]]]
-    for t in range(2 * m - 1):
-        k = _chain_unknown(t, j0, nn, devs, devices_ld)
-        f[k] -= s0 * z0[k] + s1 * z1[k]
+    for r in range(c0, c1):
+        j0 = chain[2 * r]
+        m = chain[2 * r + 1]
+        s0 = rows[j0, dispatch.ROW_FU] * f[devices_lu[devs[j0]]]
+        s1 = rows[j0 + m - 1, dispatch.ROW_FD] * f[devices_ld[devs[j0 + m - 1]]]
+        for t in range(2 * m - 1):
+            j = j0 + t // 2
+            k = nn + j if t % 2 == 0 else devices_ld[devs[j]]
+            f[k] -= s0 * z0[k] + s1 * z1[k]
 
 
 @njit(cache=True)
@@ -590,7 +591,7 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     Returns True on convergence. Each Newton step solves a smaller linear system
     (:func:`_system_rows`): the identity rows of the speeds are left out, and each lumped
     pipe's section flows and inner heads are eliminated along its chain in O(sections)
-    (:func:`_chain_condense`), so the dense solve (``gauss_solve``) sees the pipe as one
+    (:func:`_condense_chains`), so the dense solve (``gauss_solve``) sees the pipe as one
     two-port between its end nodes; its cost does not grow with the pipe's sections.
     With a cavity model: a junction pinned at vapour (DVCM, nv[g, NV_FIX]) is held at its
     vapour head; a DGCM junction's free gas adds (C3/(H - H_v) - E)/(ψ dt) to its
@@ -671,6 +672,13 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     ch_b = ch[CH_B]
     rhs = ch[CH_RHS]
     m_sys = _system_rows(c0, c1, nn, nd, devs, cl_chain, devices_ld, devices.type, om)
+    only_rigid = nd > 0
+    for j in range(nd):
+        only_rigid = only_rigid and om[nn + j] < 0
+    devices_k = devices.k
+    devices_inert = devices.inert
+    devices_q_prev = devices.q_prev
+    devices_q_prev2 = devices.q_prev2
     has_tank = False
     for i in range(nn):
         x[i] = nodes_H[cl_nodes[n0 + i]]
@@ -685,7 +693,14 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
             sd_lo[i] = -np.inf
             sd_hi[i] = np.inf
             h_cut[i] = np.nan
-        if _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
+        may_pocket = False  # (the test of _find_pockets, without handing it the families)
+        for i in range(nn):
+            g = cl_nodes[n0 + i]
+            may_pocket = may_pocket or (
+                nodes_type[g] == JUNCTION and nodes_S[g] == 0.0 and surge_at_node[g] < 0
+                and nodes_cap[g] <= 0.0 and not (cmode == DVCM and nv[g, NV_FIX] > 0.0)
+                and not (cmode == DGCM and nv[g, NV_C3] > 0.0))
+        if may_pocket and _find_pockets(c, cmode, cl, nodes, surge, nv, devices, group):
             for i in range(nn):
                 if group[i] < 0:
                     continue
@@ -737,7 +752,11 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                     a[om[i], om[i]] = dii
                 else:  # a lumped pipe's inner node: its row is eliminated along the chain
                     ch_b[i] = dii
-            if not dispatch.cluster_rows(devs, nn, dt, x, given, rows, devices):
+            if only_rigid:  # a lumped pipe's chains alone: their rows from arrays
+                dispatch.rigid_rows(devs, nn, dt, x, rows, devices_lu, devices_ld,
+                                    devices_k, devices_inert, devices_q_prev,
+                                    devices_q_prev2)
+            elif not dispatch.cluster_rows(devs, nn, dt, x, given, rows, devices):
                 return False
             for j in range(nd):
                 d = cl_devs[d0 + j]
@@ -746,7 +765,7 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                 rq = nn + j
                 ra = nn + nd + j
                 q = x[rq]
-                oq = om[rq]  # -1: a lumped pipe's section, stamped by _chain_condense
+                oq = om[rq]  # -1: a lumped pipe's section, stamped by _condense_chains
                 if np.isnan(given[iu]):  # the node's continuity decides: the flow enters
                     f[iu] -= q
                     if oq >= 0:
@@ -779,17 +798,17 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
                 f[i] = -f[i]
                 if om[i] >= 0:
                     rhs[om[i]] = f[i]
-            for r in range(c0, c1):
-                _chain_condense(cl_chain[2 * r], cl_chain[2 * r + 1], nn, devs, rows,
-                                given, devices_lu, devices_ld, om, f, ch, a)
+            if c1 > c0:
+                _condense_chains(c0, c1, cl_chain, nn, devs, rows, given, devices_lu,
+                                 devices_ld, om, f, ch, a)
             if not gauss_solve(a, rhs, m_sys):
                 return False
             for i in range(n):
                 if om[i] >= 0:
                     f[i] = rhs[om[i]]
-            for r in range(c0, c1):
-                _chain_expand(cl_chain[2 * r], cl_chain[2 * r + 1], nn, devs, rows,
-                              devices_lu, devices_ld, om, f, ch)
+            if c1 > c0:
+                _expand_chains(c0, c1, cl_chain, nn, devs, rows, devices_lu, devices_ld, f,
+                               ch)
             done = True
             for i in range(n):
                 x[i] += f[i]

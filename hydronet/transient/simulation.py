@@ -99,20 +99,23 @@ class Transient:
         q = q0 sqrt(p / p0) (pressure-dependent, as most surge tools model consumers).
     wave_speed_tolerance : float
         Relative wave-speed adjustment |a'/a - 1| allowed on the grid (default 0.05,
-        ±5 %). A pipe whose best whole number of segments at dt needs more is adjusted
-        and reported in ``stats`` (a warning when such pipes make up more than 5 % of the
-        network's length), or with ``short_pipes='lump'`` lumped.
+        ±5 %). A pipe whose best whole number of segments at dt needs more is lumped
+        (``short_pipes``), or with ``short_pipes='adjust'`` adjusted and reported in
+        ``stats`` (a warning when such pipes make up more than 5 % of the network's
+        length).
     short_pipes : {'lump', 'adjust'}
         What becomes of a pipe too short for the grid (its wave speed beyond
-        ``wave_speed_tolerance``): 'adjust' (default) keeps it on the grid with its wave
-        speed adjusted to whole segments; 'lump' cuts it into its best number of segments
-        N, each a rigid column (its inertance and friction solved with the device
+        ``wave_speed_tolerance``): 'lump' (default) cuts it into its best number of
+        segments N, each a rigid column (its inertance and friction solved with the device
         clusters, its compliance g A L / a² half at each of its end nodes,
-        ``elements.rigid_column``), joined at virtual nodes. 'lump' keeps every wave
-        speed within the tolerance, but its sections join the dense cluster Newton: the
-        run phase of ky10 at its automatic dt takes 4.7 times as long, BWSN-II's at 10 ms
-        48 times. ``stats['short_pipes']`` gives the pipes and length of each treatment,
-        the sections and the largest device cluster (its dense Newton's unknowns).
+        ``elements.rigid_column``), joined at virtual nodes, so that every wave speed
+        stays within the tolerance; 'adjust' keeps it on the grid with its wave speed
+        adjusted to whole segments. The cluster Newton eliminates each lumped pipe's
+        sections along its chain (``transient.kernels``): its cost grows with the
+        sections, not their cube (``benchmarks/short_pipe_cost.py`` measures the run
+        phase against 'adjust'). ``stats['short_pipes']`` gives the pipes and length of
+        each treatment, the sections and the largest device cluster (its unknowns, and
+        those of the linear system its Newton solves).
     pump_check_valves : bool
         Give every pump a discharge check valve (EPANET's pumps cannot run backwards).
     record_every : int
@@ -165,7 +168,7 @@ class Transient:
                  cavitation: str | None = None, temperature: float = 20.0,
                  gas_fraction: float = 1.0e-7, cavity_psi: float = 1.0,
                  allow_coarse: bool = False, start_at: str | float | None = None,
-                 controls: bool = True, short_pipes: str = "adjust"):
+                 controls: bool = True, short_pipes: str = "lump"):
         try:
             duration = float(duration)
         except (TypeError, ValueError):
