@@ -1,7 +1,7 @@
 """What lumping the short pipes costs in the run phase: each network's event run with
 ``short_pipes='adjust'`` (wave speeds adjusted to whole segments) and ``'lump'`` (pipes
 beyond the tolerance as chains of rigid-column sections, ``elements.rigid_column``), in
-one process, best of ``--repeat`` runs each.
+one process, best of ``--repeat`` runs each, the two taken in turn.
 
 Cases: Net3 and ky10 as ``benchmarks/network_throughput.py`` runs them (20 s at
 dt = 2 ms: Net3's pump 335 trips at 1 s and a valve at the end of pipe 20 closes over 2 s
@@ -83,23 +83,27 @@ def main() -> None:
         duration = args.duration or duration
         state = hydronet.steady(net)
         figures, best = {}, {}
-        for mode in ("adjust", "lump"):
-            walls, cpus = [], []
-            for _ in range(args.repeat):
+        walls = {"adjust": [], "lump": []}
+        cpus = {"adjust": [], "lump": []}
+        last = {}
+        for _ in range(args.repeat):  # the two treatments in turn: both see the same load
+            for mode in ("adjust", "lump"):
                 sim = hydronet.Transient(net, dt=dt, duration=duration, steady_state=state,
                                          short_pipes=mode)
                 events(sim)
                 if quiet:
                     sim.record(nodes=[], links=[])
                 cpu0 = clock.cpu
-                res = sim.run()
-                walls.append(res.stats["wall_s"])
-                cpus.append(clock.cpu - cpu0)
+                last[mode] = sim.run()
+                walls[mode].append(last[mode].stats["wall_s"])
+                cpus[mode].append(clock.cpu - cpu0)
+        for mode in ("adjust", "lump"):
+            res = last[mode]
             sp = res.stats["short_pipes"]
             big = sp["largest_cluster"]
-            best[mode] = (min(walls), min(cpus))
+            best[mode] = (min(walls[mode]), min(cpus[mode]))
             figures[f"{mode}: run wall / CPU [s] (best of {args.repeat})"] = \
-                f"{min(walls):.3f} / {min(cpus):.3f}"
+                f"{best[mode][0]:.3f} / {best[mode][1]:.3f}"
             figures[f"{mode}: points, lumped pipes / sections"] = \
                 f"{res.stats['n_points']}, {sp['lumped']['pipes']} / {sp['lumped_sections']}"
             figures[f"{mode}: largest cluster"] = ", ".join(f"{k} {v}" for k, v in big.items())

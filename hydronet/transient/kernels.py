@@ -207,7 +207,7 @@ class Scratch(NamedTuple):
     pilot_p: np.ndarray  # (valves, 2) the port pressures [Pa] it was advanced with
 
 
-# rows of Scratch.ch: a chain unknown's pivot after the forward sweep, its response to
+# rows of Scratch.ch: a chain unknown's pivot's reciprocal, its response to
 # the first and to the last end node's head, and the right-hand side of the system in ``a``
 CH_B, CH_Z0, CH_Z1, CH_RHS = 0, 1, 2, 3
 
@@ -494,7 +494,8 @@ def _condense_chains(c0, c1, chain, nn, devs, rows, given, devices_lu, devices_l
     flows on either side), coupled to the rest only through its end nodes e0, e1. Its
     rows T y = r - u0 Δh_e0 - u1 Δh_e1 are solved by a forward sweep and back
     substitution without pivoting (the pivots keep the sign of the diagonal, all negative,
-    and do not shrink: the -dQ/dt and storage terms), for the right-hand side r (``f``,
+    and do not shrink: the -dQ/dt and storage terms; their reciprocals are kept in
+    ``ch[CH_B]``), for the right-hand side r (``f``,
     in place: w) and the unit vectors at either end (z0, z1), in O(m). Into the end
     nodes' continuity rows of ``a`` and ``ch[CH_RHS]`` goes what the pipe's end flows,
     y = w - fu z0 Δh_e0 - fd z1 Δh_e1, put there: the pipe as one two-port with its exact
@@ -509,7 +510,7 @@ def _condense_chains(c0, c1, chain, nn, devs, rows, given, devices_lu, devices_l
         j0 = chain[2 * r]
         m = chain[2 * r + 1]
         prev = nn + j0
-        ch_b[prev] = rows[j0, dispatch.ROW_FQ]
+        ch_b[prev] = 1.0 / rows[j0, dispatch.ROW_FQ]  # the pivots' reciprocals
         z0[prev] = 1.0
         up = rows[j0, dispatch.ROW_FD]  # row prev's derivative in the next unknown
         for t in range(1, 2 * m - 1):
@@ -525,16 +526,16 @@ def _condense_chains(c0, c1, chain, nn, devs, rows, given, devices_lu, devices_l
                 free = np.isnan(given[k])
                 low = 1.0 if free else 0.0
                 nxt = -1.0 if free else 0.0
-            w = low / ch_b[prev]
-            ch_b[k] = diag - w * up
+            w = low * ch_b[prev]
+            ch_b[k] = 1.0 / (diag - w * up)
             f[k] -= w * f[prev]
             z0[k] = -w * z0[prev]
             up = nxt
             prev = k
         last = nn + j0 + m - 1
-        f[last] /= ch_b[last]
-        z0[last] /= ch_b[last]
-        z1[last] = 1.0 / ch_b[last]
+        f[last] *= ch_b[last]
+        z0[last] *= ch_b[last]
+        z1[last] = ch_b[last]
         after = last
         for t in range(2 * m - 3, -1, -1):
             j = j0 + t // 2
@@ -544,9 +545,9 @@ def _condense_chains(c0, c1, chain, nn, devs, rows, given, devices_lu, devices_l
             else:
                 k = devices_ld[devs[j]]
                 up = -1.0 if np.isnan(given[k]) else 0.0
-            f[k] = (f[k] - up * f[after]) / ch_b[k]
-            z0[k] = (z0[k] - up * z0[after]) / ch_b[k]
-            z1[k] = -up * z1[after] / ch_b[k]
+            f[k] = (f[k] - up * f[after]) * ch_b[k]
+            z0[k] = (z0[k] - up * z0[after]) * ch_b[k]
+            z1[k] = -up * z1[after] * ch_b[k]
             after = k
         first = nn + j0
         o0 = om[devices_lu[devs[j0]]]
@@ -681,11 +682,14 @@ def solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s):
     devices_q_prev2 = devices.q_prev2
     has_tank = False
     for i in range(nn):
-        x[i] = nodes_H[cl_nodes[n0 + i]]
-        has_tank = has_tank or nodes_type[cl_nodes[n0 + i]] == TANK
+        g = cl_nodes[n0 + i]
+        x[i] = nodes_H[g]
+        if only_rigid and nodes_cap[g] > 0.0:  # lumped pipes alone: the Newton starts
+            x[i] = 2.0 * nodes_H[g] - nodes_h_back[g]  # from the heads and flows
+        has_tank = has_tank or nodes_type[g] == TANK  # extrapolated over the step
     for j in range(nd):
         d = cl_devs[d0 + j]
-        x[nn + j] = devices_Q[d]
+        x[nn + j] = 2.0 * devices_Q[d] - devices_q_prev2[d] if only_rigid else devices_Q[d]
         x[nn + nd + j] = devices_alpha[d]
     for _ in range(4):  # check-valve state passes
         converged = False
