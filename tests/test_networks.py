@@ -54,8 +54,11 @@ def _junction_balance(net, res):
 
 def test_mass_balance_every_junction_every_step(net3):
     """Net3: pump 335 trips, pipe 101 closes at its end and a burst opens at junction 123:
-    inflow - outflow - demand - leak = 0 at every junction and step, to 1e-9 m³/s."""
-    sim = hydronet.Transient(net3, dt=0.005, duration=10.0, demand_model="orifice")
+    inflow - outflow - demand - leak = 0 at every junction and step, to 1e-9 m³/s. (Short
+    pipes adjusted: a lumped pipe's end junction also stores its compliance's share,
+    cap dH/dt, which this balance of flows does not count.)"""
+    sim = hydronet.Transient(net3, dt=0.005, duration=10.0, demand_model="orifice",
+                             short_pipes="adjust")
     sim.trip_pump("335", at=1.0)
     sim.close_valve("101", start=2.0, duration=1.0)
     sim.burst("123", start=1.5, duration=0.5, coeff=0.01)
