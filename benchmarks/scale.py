@@ -35,10 +35,13 @@ a few steps (everything else is sized for the full duration) to measure the phas
     python benchmarks/scale.py --networks TNET3 --cavitation dvcm --close 1 0.02
     python benchmarks/scale.py --networks BWSN-II --profile 30   # cProfile, top 30
 
-Every phase is given in wall and in CPU seconds of the child process (the CPU time is
-less disturbed by other work on a shared machine), with the load average beside them:
-compare ratios within a run. ``--record all`` records every node and link (hydronet's
-default) instead of the envelopes only.
+The run uses ``Transient``'s default treatment of short pipes (``short_pipes='lump'``:
+pipes whose best segment count would adjust their wave speed beyond ±5 % become chains of
+rigid-column sections); the figures give how many pipes and sections it lumped and the
+largest device cluster. Every phase is given in wall and in CPU seconds of the child
+process (the CPU time is less disturbed by other work on a shared machine), with the load
+average beside them: compare ratios within a run. ``--record all`` records every node and
+link (hydronet's default) instead of the envelopes only.
 """
 
 from __future__ import annotations
@@ -231,9 +234,10 @@ def measure(spec: dict) -> dict:
         t["Transient (grid)"] = since(t0)
         peak["Transient (grid)"] = peak_rss_mb()
         failure = None
+        short_pipes = None
         t0 = clock()
         try:
-            sim.run()
+            short_pipes = sim.run().stats["short_pipes"]
         except hydronet.SimulationError as exc:
             failure = str(exc)
             if getattr(exc, "time", None) is not None:  # the steps the loop really made
@@ -272,7 +276,7 @@ def measure(spec: dict) -> dict:
         cache_misses=sum(cache.cache_misses.values()),
         max_adjustment=grid.max_adjustment, beyond_tolerance=len(ex),
         beyond_share_of_length=grid.share_exceeding(net.pipes["length"]),
-        tolerance=grid.tolerance,
+        tolerance=grid.tolerance, short_pipes=short_pipes,
         warnings=sorted({f"{w.category.__name__}: {str(w.message)[:150]}" for w in caught}),
         failure=failure, missing_wrappers=pc.missing,
         load_average=(load0, os.getloadavg()[0]))
@@ -327,6 +331,16 @@ def show(r: dict) -> None:
     figures[f"wave speed: pipes beyond ±{r['tolerance'] * 100:g} %"] = (
         f"{r['beyond_tolerance']} ({r['beyond_tolerance'] / r['pipes'] * 100:.1f} % of pipes, "
         f"{r['beyond_share_of_length'] * 100:.2f} % of the length)")
+    sp = r.get("short_pipes")
+    if sp:  # what the run did with the pipes too short for the grid (Transient's default)
+        figures["short pipes: treatment"] = sp["treatment"]
+        figures["short pipes: lumped (pipes, sections, length)"] = (
+            f"{sp['lumped']['pipes']}, {sp['lumped_sections']}, "
+            f"{sp['lumped']['length_m'] / 1000:.2f} km")
+        figures["short pipes: on the grid exact / adjusted"] = (
+            f"{sp['moc_exact']['pipes']} / {sp['moc_adjusted']['pipes']}")
+        figures["largest device cluster"] = ", ".join(
+            f"{k} {v}" for k, v in sp["largest_cluster"].items())
     figures["load average 1 min (start, end)"] = "{:.2f}, {:.2f}".format(*r["load_average"])
     if r["failure"]:
         figures["FAILED"] = r["failure"]
