@@ -87,17 +87,18 @@ def test_dt_longer_than_the_run(tmp_path):
 
 
 def test_dt_beyond_shortest_pipe_is_reported(tmp_path):
-    """A dt longer than the pipe's travel time runs (one segment, wave speed adjusted) and
-    the adjustment is reported, by a warning and in the stats. (Such a grid is refused
-    unless allow_coarse=True, which this test passes to check the report; the refusal is
-    tested in test_auto_dt.py.)"""
+    """A dt longer than the pipe's travel time runs (one segment, wave speed adjusted, with
+    short_pipes='adjust') and the adjustment is reported, by a warning and in the stats.
+    (Such a grid is refused unless allow_coarse=True, which this test passes to check the
+    report; the refusal is tested in test_auto_dt.py.)"""
     net = hydronet.load(valve_line(tmp_path, length=100.0))
-    sim = hydronet.Transient(net, dt=0.5, duration=5.0, allow_coarse=True)
+    sim = hydronet.Transient(net, dt=0.5, duration=5.0, allow_coarse=True,
+                             short_pipes="adjust")
     with pytest.warns(UserWarning, match="P1"):
         res = sim.run()
     assert res.stats["max_wave_speed_adjustment"] == pytest.approx(1 - 100.0 / 0.5 / 1200.0)
     assert res.stats["pipes_beyond_tolerance"] == ["P1"]
-    # with the short-pipe treatment it is lumped instead, and reported so
+    # with the short-pipe treatment (the default) it is lumped instead, and reported so
     sim = hydronet.Transient(net, dt=0.5, duration=5.0, allow_coarse=True,
                              short_pipes="lump")
     with pytest.warns(UserWarning, match=r"1 pipes lumped .*P1 \(-83\.3 %\)"):

@@ -27,10 +27,11 @@ def net3():
 def test_pipe_damping_is_the_derivative_of_the_transient_law(net3):
     """Per pipe with flow, the admittance's resistance per length times the length equals
     d(N R Q|Q|)/dQ = 2 N R |Q0| of the transient's own assembly (N segments of resistance
-    R each), to 1e-12 relative; Net3 is a Hazen–Williams network."""
+    R each), to 1e-12 relative; Net3 is a Hazen–Williams network. (Every pipe on the
+    grid, short ones adjusted: the frequency view never lumps.)"""
     assert net3.wn.options.hydraulic.headloss == "H-W"
     y = NetworkAdmittance(net3)
-    sim = hydronet.Transient(net3, duration=1.0)
+    sim = hydronet.Transient(net3, duration=1.0, short_pipes="adjust")
     model = assemble(net3, y.state, sim.grid)
     segments = np.diff(model.pipes.off) - 1
     flows = y.state.flow.reindex(model.pipe_ids).to_numpy()
