@@ -110,6 +110,39 @@ def test_surge_tank_mass_oscillation_period(tmp_path):
     assert y[first].max() == pytest.approx(1.0, rel=0.01)
 
 
+def test_mass_oscillation_through_chains_of_sections(tmp_path):
+    """The surge-tank check with pipes of 27.5 m (2.75 segments at dt 10 ms: 3 segments
+    adjust the wave speed by -8.3 %, so each is lumped as a chain of 3 sections, joined at
+    two virtual nodes, that the cluster Newton eliminates along the chain): the level's
+    period is 2π sqrt(L A_s/(g A)) with L = 55 m, 37.2 s (Wylie & Streeter 1993, ch. 10;
+    the pipes' compliance, 1.7e-5 m², is 9e-5 of the tank's plan area). Allowed 0.1 % of
+    the period and 1 % of the 1 m amplitude, as for the single sections."""
+    body = ("[JUNCTIONS]\nJ1 95 0\n[RESERVOIRS]\nR1 100\n[TANKS]\nT1 90 10 0 20 0.5 0\n"
+            "[PIPES]\nP1 R1 J1 27.5 200 0.05 0 Open\nP2 J1 T1 27.5 200 0.05 0 Open\n")
+    net = hydronet.load(write_inp(tmp_path, "surge_tank_chains", body), wave_speed=1000.0)
+    sim = hydronet.Transient(net, dt=0.01, duration=50.0, allow_coarse=True,
+                             friction="none")
+    sim.reservoir_step("R1", at=0.1, delta=1.0)
+    res = sim.run()
+    sp = res.stats["short_pipes"]
+    assert sp["treatment"] == "lump"  # the default
+    assert sp["lumped_pipes"] == ["P1", "P2"]
+    assert sp["lumped_sections"] == 6
+    assert sp["largest_cluster"]["solved"] == 3  # R1, J1, T1: the chains eliminated
+    level = res.head["T1"] - 101.0
+    t = level.index.to_numpy()
+    y = level.to_numpy()
+    up = np.flatnonzero((y[:-1] < 0.0) & (y[1:] >= 0.0))
+    crossing = t[up] - y[up] * (t[up + 1] - t[up]) / (y[up + 1] - y[up])
+    area, tank_area = math.pi * 0.2**2 / 4.0, math.pi * 0.5**2 / 4.0
+    expected = 2.0 * math.pi * math.sqrt(55.0 * tank_area / (G * area))
+    assert len(crossing) >= 2
+    assert crossing[1] - crossing[0] == pytest.approx(expected, rel=1e-3)
+    first = (t > 0.1) & (t < 0.1 + expected)
+    assert -y[first].min() == pytest.approx(1.0, rel=0.01)
+    assert y[first].max() == pytest.approx(1.0, rel=0.01)
+
+
 def test_compliance_half_at_each_end(tmp_path):
     """R1 - 5 m of DN100 (lumped at dt 10 ms) - dead-end junction J1. R1 steps up by 1 m:
     once the column's own mode has died out (BDF2 damps it) J1 stands at the new head and
