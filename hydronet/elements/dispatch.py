@@ -59,6 +59,13 @@ def is_dynamic(kind):
 
 
 @njit(cache=True, inline="always")
+def has_speed(kind):
+    """Whether kind's speed ratio is an unknown of its cluster's Newton (elements.registry.
+    SPEED); the others' speed equation is the identity α = α_old, left out of the solve."""
+    return kind in (PUMP, TURBINE)
+
+
+@njit(cache=True, inline="always")
 def pre_step(t, devices):
     """Every device's own per-step update at time ``t`` [s] before the cluster solves
     (after its opening schedule): a check valve's disc travelling shut, a pump's trip, a
@@ -179,6 +186,31 @@ def cluster_rows(devs, nn, dt, x, given, out, devices):
         out[j, ROW_GU] = gu
         out[j, ROW_GD] = gd
     return True
+
+
+@njit(cache=True, inline="always")
+def rigid_rows(devs, nn, dt, x, out, lu, ld, k, inert, q_prev, q_prev2):
+    """:func:`cluster_rows` of a cluster whose devices ``devs`` are all rigid columns (a
+    lumped pipe's sections, ``rigid_column.flow_row``), from the arrays of the Devices
+    fields they need (``lu``, ``ld`` the local end nodes, ``k`` the friction, ``inert`` the
+    inertance, ``q_prev``, ``q_prev2`` the flows at the step's start and a step earlier)
+    instead of the whole family (its every field is reference-counted on each call:
+    :func:`pre_step`). The speed row is the identity α = α_old, zero at the start."""
+    nd = devs.shape[0]
+    for j in range(nd):
+        d = devs[j]
+        f, fu, fd, fq = rigid_column.flow_row(x[nn + j], q_prev[d], q_prev2[d],
+                                              x[lu[d]], x[ld[d]], k[d], inert[d], dt)
+        out[j, ROW_F] = f
+        out[j, ROW_FU] = fu
+        out[j, ROW_FD] = fd
+        out[j, ROW_FQ] = fq
+        out[j, ROW_FA] = 0.0
+        out[j, ROW_G] = 0.0
+        out[j, ROW_GQ] = 0.0
+        out[j, ROW_GA] = 1.0
+        out[j, ROW_GU] = 0.0
+        out[j, ROW_GD] = 0.0
 
 
 @njit(cache=True, inline="always")

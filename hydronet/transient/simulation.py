@@ -99,20 +99,23 @@ class Transient:
         q = q0 sqrt(p / p0) (pressure-dependent, as most surge tools model consumers).
     wave_speed_tolerance : float
         Relative wave-speed adjustment |a'/a - 1| allowed on the grid (default 0.05,
-        ±5 %). A pipe whose best whole number of segments at dt needs more is adjusted
-        and reported in ``stats`` (a warning when such pipes make up more than 5 % of the
-        network's length), or with ``short_pipes='lump'`` lumped.
+        ±5 %). A pipe whose best whole number of segments at dt needs more is lumped
+        (``short_pipes``), or with ``short_pipes='adjust'`` adjusted and reported in
+        ``stats`` (a warning when such pipes make up more than 5 % of the network's
+        length).
     short_pipes : {'lump', 'adjust'}
         What becomes of a pipe too short for the grid (its wave speed beyond
-        ``wave_speed_tolerance``): 'adjust' (default) keeps it on the grid with its wave
-        speed adjusted to whole segments; 'lump' cuts it into its best number of segments
-        N, each a rigid column (its inertance and friction solved with the device
+        ``wave_speed_tolerance``): 'lump' (default) cuts it into its best number of
+        segments N, each a rigid column (its inertance and friction solved with the device
         clusters, its compliance g A L / a² half at each of its end nodes,
-        ``elements.rigid_column``), joined at virtual nodes. 'lump' keeps every wave
-        speed within the tolerance, but its sections join the dense cluster Newton: the
-        run phase of ky10 at its automatic dt takes 4.7 times as long, BWSN-II's at 10 ms
-        48 times. ``stats['short_pipes']`` gives the pipes and length of each treatment,
-        the sections and the largest device cluster (its dense Newton's unknowns).
+        ``elements.rigid_column``), joined at virtual nodes, so that every wave speed
+        stays within the tolerance; 'adjust' keeps it on the grid with its wave speed
+        adjusted to whole segments. The cluster Newton eliminates each lumped pipe's
+        sections along its chain (``transient.kernels``): its cost grows with the
+        sections, not their cube (``benchmarks/short_pipe_cost.py`` measures the run
+        phase against 'adjust'). ``stats['short_pipes']`` gives the pipes and length of
+        each treatment, the sections and the largest device cluster (its unknowns, and
+        those of the linear system its Newton solves).
     pump_check_valves : bool
         Give every pump a discharge check valve (EPANET's pumps cannot run backwards).
     record_every : int
@@ -171,7 +174,7 @@ class Transient:
                  cavitation: str | None = None, temperature: float = 20.0,
                  gas_fraction: float = 1.0e-7, cavity_psi: float = 1.0,
                  allow_coarse: bool = False, start_at: str | float | None = None,
-                 controls: bool = True, short_pipes: str = "adjust",
+                 controls: bool = True, short_pipes: str = "lump",
                  threads: int | None = None):
         try:
             duration = float(duration)
@@ -1114,14 +1117,22 @@ SHORT_PIPES = ("lump", "adjust")  # Transient(short_pipes=...): the treatments o
 
 
 def _largest_cluster(model: Model) -> dict:
-    """The largest device cluster: its nodes, devices and unknowns (its dense Newton's
-    size, ``Clusters.size``)."""
+    """The largest device cluster: its nodes, devices and unknowns (``Clusters.size``),
+    and the unknowns of the linear system its Newton solves per iteration (``solved``: the
+    lumped pipes' inner flows and heads eliminated along each chain, speeds only for
+    pumps and turbines); ``largest_solved`` that system's largest size over the clusters
+    (``Clusters.solved``)."""
     cl = model.clusters
     nodes, devs = np.diff(cl.noff), np.diff(cl.doff)
     if not len(nodes):
-        return dict(nodes=0, devices=0, unknowns=0)
+        return dict(nodes=0, devices=0, unknowns=0, solved=0, largest_solved=0)
     k = int(np.argmax(nodes + 2 * devs))
-    return dict(nodes=int(nodes[k]), devices=int(devs[k]), unknowns=int(nodes[k] + 2 * devs[k]))
+    kinds = model.devices.type[cl.devs[cl.doff[k]:cl.doff[k + 1]]]
+    sections = cl.chain[2 * cl.coff[k] + 1:2 * cl.coff[k + 1]:2]
+    solved = int(nodes[k] + devs[k] + np.isin(kinds, list(registry.SPEED)).sum()
+                 - (2 * sections - 1).sum())
+    return dict(nodes=int(nodes[k]), devices=int(devs[k]), unknowns=int(nodes[k] + 2 * devs[k]),
+                solved=solved, largest_solved=int(cl.solved))
 
 
 _COARSE_FIX = ("use a smaller dt, omit dt for the automatic choice, or pass "
