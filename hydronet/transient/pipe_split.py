@@ -53,7 +53,7 @@ OTHER_FIELDS = frozenset({  # name no pipe or node (pumps, turbines, settings, t
     "_choice", "_grid_key", "_watch_every", "_inp_unsupported", "_inp_notes", "events",
     "net", "duration", "allow_coarse", "wave_speed_tolerance", "demand_model", "friction",
     "cavitation", "temperature", "gas_fraction", "cavity_psi", "pump_check_valves",
-    "record_every", "start_at", "use_controls", "short_pipes"})
+    "record_every", "start_at", "use_controls", "short_pipes", "threads"})
 
 
 def _named_nodes(sim) -> list[str]:
