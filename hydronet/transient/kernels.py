@@ -1558,62 +1558,44 @@ def pipe_interiors_x(fmode, cmode, psi, dt, p_off, p_B, p_iB, p_R, H, Q, Hn, Qn,
                               Qn, Hmax, Hmin, p_uf, w_y[last], w_yu[last], pt, pt_t)
 
 
-WATCH_BLOCK = 256  # points a watch sample tests at once before it writes anything
-
-
 @njit(cache=True, fastmath=FAST)
 def watch_sample(step, H, w, count):
     """Sample every point's head ``H`` [m] at ``step`` against the watched limits ``w``
     (:class:`~hydronet.transient.state.Watch`): its sampled extremes and their steps, and
-    with ``count`` the steps beyond each limit (row 0 above it, rows 1 and 2 below) and
-    the first sample beyond.
-
-    The points go by blocks of WATCH_BLOCK: a block is first only read (does a point pass
-    its extreme, or is one beyond a limit? a branch-free count that vectorises), and is
-    written only where something changed. Most samples change few blocks: the tally then
-    streams the heads and the limits once instead of reading and writing every point's
-    extremes, steps and counts."""
+    with ``count`` the steps beyond each limit and the first sample beyond (branch-free
+    selects, so the loop vectorises)."""
     n = w.h_max.shape[0]
     h_max = w.h_max
     h_min = w.h_min
     step_max = w.step_max
     step_min = w.step_min
-    active = w.active
-    limit = w.limit
-    beyond = w.beyond
-    first = w.first
-    weight = min(w.every[0], w.every[1] - step)  # the sample's steps, cut at the end
-    for b0 in range(0, n, WATCH_BLOCK):
-        b1 = min(n, b0 + WATCH_BLOCK)
-        moved = 0
-        for k in range(b0, b1):
-            h = H[k]
-            moved += (1 if h > h_max[k] else 0) + (1 if h < h_min[k] else 0)
-        if moved > 0:
-            for k in range(b0, b1):
-                h = H[k]
-                up = h > h_max[k]
-                down = h < h_min[k]
-                step_max[k] = step if up else step_max[k]
-                step_min[k] = step if down else step_min[k]
-                h_max[k] = h if up else h_max[k]
-                h_min[k] = h if down else h_min[k]
-        if not count:
-            continue
-        for r in range(3):
-            if active[r] == 0:
-                continue
-            upper = r == 0
-            beyond_count = 0
-            for k in range(b0, b1):
-                out = H[k] > limit[r, k] if upper else H[k] < limit[r, k]
-                beyond_count += 1 if out else 0
-            if beyond_count == 0:
-                continue
-            for k in range(b0, b1):
-                out = H[k] > limit[r, k] if upper else H[k] < limit[r, k]
-                beyond[r, k] += weight if out else 0
-                first[r, k] = step if (out and first[r, k] < 0) else first[r, k]
+    for k in range(n):
+        h = H[k]
+        up = h > h_max[k]
+        down = h < h_min[k]
+        step_max[k] = step if up else step_max[k]
+        step_min[k] = step if down else step_min[k]
+        h_max[k] = h if up else h_max[k]
+        h_min[k] = h if down else h_min[k]
+    if count:
+        active = w.active
+        weight = min(w.every[0], w.every[1] - step)  # the sample's steps, cut at the end
+        if active[0]:
+            _tally(step, weight, H, w.limit[0], w.beyond[0], w.first[0], n, True)
+        if active[1]:
+            _tally(step, weight, H, w.limit[1], w.beyond[1], w.first[1], n, False)
+        if active[2]:
+            _tally(step, weight, H, w.limit[2], w.beyond[2], w.first[2], n, False)
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def _tally(step, weight, H, limit, beyond, first, n, upper):
+    """Add ``weight`` steps to the points beyond ``limit`` [m] (above it if ``upper``,
+    else below) and note the step of the first sample beyond."""
+    for k in range(n):
+        out = H[k] > limit[k] if upper else H[k] < limit[k]
+        beyond[k] += weight if out else 0
+        first[k] = step if (out and first[k] < 0) else first[k]
 
 
 @njit(cache=True)
