@@ -35,8 +35,7 @@ EVENTS = {
 def _path(name: str) -> Path:
     """The .inp of case ``name``: bundled, or ptsnet's (fetched once into the cache)."""
     if name == "BWSN-II":
-        case = next(c for c in CASES if c.name == name)
-        return network_path(case, DEFAULT_CACHE)
+        return network_path(CASES[name], DEFAULT_CACHE)
     return Path(str(importlib.resources.files("hydronet.networks") / f"{name}.inp"))
 
 
