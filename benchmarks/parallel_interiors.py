@@ -4,8 +4,8 @@ interleaved, minimum of ``--repeat`` runs, with the ratio of the two.
 
 Cases: BWSN-II (14,824 pipes, 168,718 points at dt 10 ms, VALVE-14828 closing over 1 s
 from 1 s, 20 s; ptsnet's wheel fetched as ``scale.py`` does), ky10 (1,043 pipes, 180,233
-points at dt 2 ms, ``network_throughput.py``'s case) and Net3 (117 pipes, below the
-automatic threshold: what a forced parallel run costs a small network). Envelopes only
+points at dt 2 ms, ``network_throughput.py``'s case) and Net3 (117 pipes: what a parallel
+run costs a small network). Envelopes only
 are recorded. The ratio is what decides the default: on a machine shared with other
 work, parallel threads wait for each other, so run it on a quiet machine.
 
@@ -72,8 +72,6 @@ def main() -> None:
             "1 thread: point-steps per second": work / best[1],
             "2 threads: point-steps per second": work / best[2],
             "2 threads / 1 thread": best[2] / best[1],
-            "automatic choice (threads)": hydronet.transient.parallel.thread_count(
-                None, stats["n_points"]),
             "peak memory so far [MB]": peak_rss_mb(),
             "load average": load_average()})
 

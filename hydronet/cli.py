@@ -211,8 +211,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="largest wave-speed adjustment |a'/a - 1| kept on the grid "
                             "(default 0.05)")
     surge.add_argument("--threads", type=int, default=None, metavar="N",
-                       help="threads of the interior points' update (default: all of "
-                            "numba's from 50,000 points on, else 1)")
+                       help="threads of the interior points' update (default 1; 2 pays "
+                            "on networks of long pipes and few devices)")
     surge.add_argument("--allow-coarse", action="store_true",
                        help="accept a time step coarser than the network's shortest pipes "
                             "need (their wave speeds are adjusted more)")

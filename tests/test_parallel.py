@@ -45,12 +45,11 @@ def test_one_thread_or_one_pipe_has_no_chunks():
     assert parallel.interior_chunks(_offsets([1000]), 4).shape == (0,)
 
 
-def test_thread_count_automatic_and_given():
+def test_thread_count_default_and_given():
     available = int(numba.config.NUMBA_NUM_THREADS)
-    assert parallel.thread_count(None, parallel.PARALLEL_POINTS - 1) == 1
-    assert parallel.thread_count(None, parallel.PARALLEL_POINTS) == available
-    assert parallel.thread_count(1, 10**7) == 1
-    assert parallel.thread_count(available + 5, 10) == available
+    assert parallel.thread_count(None) == 1  # the measured default (transient.parallel)
+    assert parallel.thread_count(1) == 1
+    assert parallel.thread_count(available + 5) == available
 
 
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True, "2"])

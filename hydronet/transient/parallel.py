@@ -6,13 +6,17 @@ cut into chunks of about equal numbers of points (whole pipes, in order) and eac
 is one iteration of a ``prange`` (``kernels.pipe_interiors_parallel``). Everything else in
 the step (node closures, device clusters, pipe ends) stays on one thread.
 
-A parallel region costs a few microseconds a step to start and join its threads, so it
-pays only on large grids: by default (``threads=None``) a run goes parallel from
-PARALLEL_POINTS points on, with every thread numba has (``numba.config.NUMBA_NUM_THREADS``,
-set by the environment variable of that name). ``threads=1`` keeps one thread; ``threads=n``
-uses n threads whatever the size. ``benchmarks/parallel_interiors.py`` measures the
-choice. Only the quasi-steady interior update has a parallel form; the unsteady friction
-and cavity models' updates run on one thread.
+The default (``threads=None``) is one thread, measured (``benchmarks/parallel_interiors.py``,
+20 s runs, quiet 2-core machine, 2026-12-21): on BWSN-II (148,900 points, its 3,642 short
+pipes lumped into 2,074 device clusters) two threads took 19.97 s against 16.59 s on one,
+20 % slower (its step is mostly the serial cluster solves; why the second thread costs
+more than it saves there was not measured: numba's OpenMP threads waiting between the
+steps on a 2-vCPU machine are a likely cause); on ky10 (179,844 points, 172 a pipe) two threads took
+5.57 s against 6.71 s, 17 % faster; Net3 (27,497 points) is the same either way (0.52 s
+against 0.55 s). ``threads=n`` (n ≥ 2) asks for n threads (at most numba's
+``NUMBA_NUM_THREADS``) and pays on grids whose interiors are most of the step. Only the
+quasi-steady interior update has a parallel form; the unsteady friction and cavity
+models' updates run on one thread.
 """
 
 from __future__ import annotations
@@ -25,7 +29,6 @@ import numpy as np
 
 from hydronet.errors import InputError
 
-PARALLEL_POINTS = 50_000  # the automatic choice goes parallel from this many points
 CHUNKS_PER_THREAD = 4  # chunks a thread takes on average (evens out pipes' lengths)
 
 
@@ -40,12 +43,12 @@ def check_threads(threads: int | None) -> int | None:
     return int(threads)
 
 
-def thread_count(threads: int | None, n_points: int) -> int:
-    """How many threads the interior update of a grid of ``n_points`` points uses."""
-    available = int(numba.config.NUMBA_NUM_THREADS)
+def thread_count(threads: int | None) -> int:
+    """How many threads the interior update uses for ``threads`` as given to a run (None:
+    one, the measured default)."""
     if threads is None:
-        return available if n_points >= PARALLEL_POINTS else 1
-    return min(int(threads), available)
+        return 1
+    return min(int(threads), int(numba.config.NUMBA_NUM_THREADS))
 
 
 def interior_chunks(off: np.ndarray, n_threads: int) -> np.ndarray:

@@ -152,10 +152,11 @@ class Transient:
         ignores them (CLI ``--no-controls``). Triggers of :meth:`when` apply either way.
     threads : int, optional
         Threads of the interior points' update (:mod:`hydronet.transient.parallel`):
-        None (default) uses numba's threads from 50,000 points on and one thread below;
-        1 always one; n that many (at most ``NUMBA_NUM_THREADS``). The results are the
-        same to round-off; only the quasi-steady update has a parallel form (CLI
-        ``--threads``).
+        None (default) one; n that many (at most ``NUMBA_NUM_THREADS``). Two threads
+        pay where the pipes' interiors are most of the step (ky10: 17 % faster) and
+        cost where device clusters are (BWSN-II with its short pipes lumped: 20 %
+        slower). The results are the same to round-off; only the quasi-steady update has
+        a parallel form (CLI ``--threads``).
 
     Notes
     -----
@@ -746,7 +747,7 @@ class Transient:
                                     self._valve_time, frozenset(
                                         p for p in self.net.pumps.index
                                         if len(self.net.pumps.at[p, "curve"]) > 0))
-        n_threads = parallel.thread_count(self.threads, int(model.pipes.off[-1]))
+        n_threads = parallel.thread_count(self.threads)
         pipes = model.pipes._replace(chunks=parallel.interior_chunks(model.pipes.off,
                                                                      n_threads))
         engine = engine_state.engine(  # every family of its one type (state.fixed)
