@@ -552,16 +552,25 @@ def _clusters(n_nodes: int, dev: TwoPorts, chains: list[list[int]]):
         by_cluster[n_cluster[dev.nu[sections[0]]]] += [int(first), len(sections)]
     c_coff = np.concatenate([[0], np.cumsum([len(b) // 2 for b in by_cluster])])
     c_chain = np.array([v for b in by_cluster for v in b], np.int64)
-    n_nodes_c, n_devs_c = np.diff(c_noff), np.diff(c_doff)
-    size = max((n_nodes_c + 2 * n_devs_c).tolist(), default=1)
-    speed = np.zeros(len(comps), np.int64)
-    for c, kind in zip(n_cluster[np.array(dev.nu, np.int64)], dev.kind, strict=True):
-        speed[c] += kind in SPEED
-    eliminated = np.array([sum(2 * m - 1 for m in b[1::2]) for b in by_cluster], np.int64)
-    solved = max((n_nodes_c + n_devs_c + speed - eliminated).tolist(), default=1)
-    return (np.array(c_noff, np.int64), np.array(c_nodes, np.int64),
-            np.array(c_doff, np.int64), np.array(c_devs, np.int64), n_cluster,
-            d_lu, d_ld, c_coff.astype(np.int64), c_chain, size, max(solved, 1))
+    c_noff, c_doff = np.array(c_noff, np.int64), np.array(c_doff, np.int64)
+    c_devs, c_coff = np.array(c_devs, np.int64), c_coff.astype(np.int64)
+    size = max((np.diff(c_noff) + 2 * np.diff(c_doff)).tolist(), default=1)
+    solved = max(solved_sizes(c_noff, c_doff, c_devs, c_coff, c_chain,
+                              np.array(dev.kind, np.int64)).tolist(), default=1)
+    return (c_noff, np.array(c_nodes, np.int64), c_doff, c_devs, n_cluster,
+            d_lu, d_ld, c_coff, c_chain, size, max(solved, 1))
+
+
+def solved_sizes(noff: np.ndarray, doff: np.ndarray, devs: np.ndarray, coff: np.ndarray,
+                 chain: np.ndarray, kinds: np.ndarray) -> np.ndarray:
+    """Unknowns of the linear system each cluster's Newton solves per iteration (the
+    ``Clusters`` arrays; ``kinds`` every device's code): its node heads and device flows,
+    a speed for each pump or turbine (registry.SPEED), less the flows and inner heads of
+    its lumped pipes, eliminated along each chain (2 m - 1 for m sections)."""
+    speed = np.concatenate([[0], np.cumsum(np.isin(kinds[devs], list(SPEED)))])
+    eliminated = np.concatenate([[0], np.cumsum(2 * chain[1::2] - 1)]).astype(np.int64)
+    return (np.diff(noff) + np.diff(doff) + speed[doff[1:]] - speed[doff[:-1]]
+            - (eliminated[coff[1:]] - eliminated[coff[:-1]]))
 
 
 def check_supply(model: Model, openings: dict[int, tuple[np.ndarray, np.ndarray]],

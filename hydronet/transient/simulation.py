@@ -43,6 +43,7 @@ from hydronet.transient.assemble import (
     Model,
     assemble,
     check_models,
+    solved_sizes,
     surge_devices,
 )
 from hydronet.transient.event_base import CLASSES, Event, ScheduleWriter
@@ -1128,10 +1129,8 @@ def _largest_cluster(model: Model) -> dict:
     if not len(nodes):
         return dict(nodes=0, devices=0, unknowns=0, solved=0, largest_solved=0)
     k = int(np.argmax(nodes + 2 * devs))
-    kinds = model.devices.type[cl.devs[cl.doff[k]:cl.doff[k + 1]]]
-    sections = cl.chain[2 * cl.coff[k] + 1:2 * cl.coff[k + 1]:2]
-    solved = int(nodes[k] + devs[k] + np.isin(kinds, list(registry.SPEED)).sum()
-                 - (2 * sections - 1).sum())
+    solved = int(solved_sizes(cl.noff, cl.doff, cl.devs, cl.coff, cl.chain,
+                              model.devices.type)[k])
     return dict(nodes=int(nodes[k]), devices=int(devs[k]), unknowns=int(nodes[k] + 2 * devs[k]),
                 solved=solved, largest_solved=int(cl.solved))
 
