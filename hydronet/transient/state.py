@@ -261,12 +261,16 @@ def watch(limit: np.ndarray, heads: np.ndarray, every: int, n_steps: int) -> Wat
     """Watch the points against ``limit`` ((3, points) heads [m]), starting from their
     initial ``heads`` [m], sampled every ``every`` steps of a run of ``n_steps``."""
     n = heads.shape[0]
+    # np.full, not np.zeros: the compiled tally updates these counters with masked vector
+    # loads and stores, which never fault a page in. On pages that calloc left unmapped,
+    # every masked access then takes a microcode assist: a 60 s run of one pipe took
+    # 2.5-3 s instead of 0.6 s whenever its arrays landed on fresh pages.
     return Watch(every=np.array([int(every), int(n_steps)], np.int64),
                  active=np.isfinite(limit).any(axis=1).astype(np.int64),
                  limit=np.ascontiguousarray(limit),
-                 beyond=np.zeros((3, n), np.int64), first=np.full((3, n), -1, np.int64),
-                 h_max=heads.copy(), h_min=heads.copy(), step_max=np.zeros(n, np.int64),
-                 step_min=np.zeros(n, np.int64))
+                 beyond=np.full((3, n), 0, np.int64), first=np.full((3, n), -1, np.int64),
+                 h_max=heads.copy(), h_min=heads.copy(), step_max=np.full(n, 0, np.int64),
+                 step_min=np.full(n, 0, np.int64))
 
 
 class Triggers(NamedTuple):
