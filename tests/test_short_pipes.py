@@ -17,7 +17,9 @@ import pytest
 
 import hydronet
 from hydronet.elements import rigid_column
+from hydronet.elements.registry import JUNCTION, RESERVOIR, RIGID
 from hydronet.transient import grid as grid_law
+from hydronet.transient import kernels as K
 from hydronet.units import G
 
 from .conftest import valve_line, write_inp
@@ -182,6 +184,73 @@ def test_no_short_pipe_runs_bit_identically(tmp_path):
         assert left.columns.equals(right.columns)
         assert np.array_equal(left.select_dtypes("number").to_numpy(),
                               right.select_dtypes("number").to_numpy()), name
+
+
+class _StopError(Exception):
+    """Raised by the probe with the engine of a run's first ``advance`` call."""
+
+
+def _first_engine(sim, monkeypatch):
+    """The engine (``transient.state.Engine``) ``sim.run()`` hands ``kernels.advance``."""
+    def probe(step0, n_steps, dt, engine, err):
+        raise _StopError(engine)
+
+    with monkeypatch.context() as m:
+        m.setattr(K, "advance", probe)
+        with pytest.raises(_StopError) as stopped:
+            sim.run()
+    return stopped.value.args[0]
+
+
+def _copied(family):
+    return type(family)(*[f.copy() if isinstance(f, np.ndarray) else f for f in family])
+
+
+def test_clusters_of_lumped_pipes_alone_solve_as_the_general_newton(net3, monkeypatch):
+    """``kernels._solve_lumped_clusters`` (the lean path for clusters of lumped pipes
+    alone, fields bound once a step) gives the heads and flows of ``solve_cluster`` (the
+    general Newton) for every such cluster of Net3 at dt 0.02 s, and leaves the other
+    clusters alone, from the same state with the pipes' characteristics moved by 0.1 L/s so the
+    Newton has work: to 1e-12 m and 1e-15 m³/s, a thousandth of the Newton's tolerance
+    (in the compiled run Net3's heads agree to 1.1e-11 m, ky10's to the bit)."""
+    engine = _first_engine(hydronet.Transient(net3, dt=0.02, duration=1.0), monkeypatch)
+    cl, dt = engine.clusters, 0.02
+    kinds, cap = engine.nodes.type, engine.nodes.cap
+
+    def lumped_alone(c):  # the clusters the lean path takes (kernels._lumped_only)
+        nodes = cl.nodes[cl.noff[c]:cl.noff[c + 1]]
+        devices = cl.devs[cl.doff[c]:cl.doff[c + 1]]
+        return bool((engine.devices.type[devices] == RIGID).all()
+                    and (engine.devices.cv[devices] == 0).all()
+                    and ((kinds[nodes] == RESERVOIR)
+                         | ((kinds[nodes] == JUNCTION) & (cap[nodes] > 0))).all())
+
+    lumped = [c for c in range(len(cl.noff) - 1) if lumped_alone(c)]
+    others = [c for c in range(len(cl.noff) - 1) if not lumped_alone(c)]
+    assert len(lumped) >= 3 and others
+    general_nodes, general_devices = _copied(engine.nodes), _copied(engine.devices)
+    lean_nodes, lean_devices = _copied(engine.nodes), _copied(engine.devices)
+    for nodes in (general_nodes, lean_nodes):
+        nodes.Cn[:] += 1e-4
+    n_nodes = len(engine.nodes.H)
+    for c in lumped:
+        scratch = K.scratch_for(cl.size, cl.solved, n_nodes, engine.pilots.z)
+        assert K.solve_cluster(c, dt, dt, general_nodes, general_devices, cl, engine.surge,
+                               engine.models, scratch)
+    scratch = K.scratch_for(cl.size, cl.solved, n_nodes, engine.pilots.z)
+    assert K._solve_lumped_clusters(dt, lean_nodes, lean_devices, cl, engine.surge,
+                                    scratch) == -1
+    nodes = np.concatenate([cl.nodes[cl.noff[c]:cl.noff[c + 1]] for c in lumped])
+    devices = np.concatenate([cl.devs[cl.doff[c]:cl.doff[c + 1]] for c in lumped])
+    moved = np.abs(lean_nodes.H[nodes] - engine.nodes.H[nodes]).max()
+    assert moved > 1e-3  # the solve did move the heads
+    np.testing.assert_allclose(lean_nodes.H[nodes], general_nodes.H[nodes], rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(lean_devices.Q[devices], general_devices.Q[devices], rtol=0,
+                               atol=1e-15)
+    np.testing.assert_array_equal(lean_nodes.out[nodes], general_nodes.out[nodes])
+    untouched = np.concatenate([cl.nodes[cl.noff[c]:cl.noff[c + 1]] for c in others])
+    np.testing.assert_array_equal(lean_nodes.H[untouched], engine.nodes.H[untouched])
 
 
 def test_stats_count_pipes_and_length_of_each_treatment(net3):

@@ -74,6 +74,7 @@ from hydronet.elements.registry import (
     DVCM,
     NO_CAVITY,
     QUASI_STEADY,
+    RIGID,
     WEIGHTING,
 )
 from hydronet.elements.rigid_column import rate
@@ -1080,6 +1081,177 @@ def _restore_cluster(c, cl, nodes, devices, s):
         devices_alpha[cl_devs[cl_doff[c] + j]] = s_al_save[j]
 
 
+@njit(cache=True, inline="always")
+def _lumped_only(c, cl_noff, cl_nodes, cl_doff, cl_devs, nodes_type, nodes_cap,
+                 surge_at_node, devices_type, devices_cv):
+    """Whether cluster ``c`` is lumped pipes alone between junctions that store their
+    compliance (``Nodes.cap`` > 0, so none is a pocket) and reservoirs: no tank, no surge
+    device, no check valve. :func:`solve_rigid_cluster` solves such a cluster as
+    :func:`solve_cluster` does, from arrays bound once a step."""
+    for k in range(cl_noff[c], cl_noff[c + 1]):
+        g = cl_nodes[k]
+        if surge_at_node[g] >= 0:
+            return False
+        if not (nodes_type[g] == RESERVOIR or (nodes_type[g] == JUNCTION
+                                               and nodes_cap[g] > 0.0)):
+            return False
+    for k in range(cl_doff[c], cl_doff[c + 1]):
+        d = cl_devs[k]
+        if devices_type[d] != RIGID or devices_cv[d] != 0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
+    """:func:`solve_cluster` for every cluster of lumped pipes alone (:func:`_lumped_only`;
+    the caller has no cavity model): the same operations in the same order on the same
+    unknowns (called on their own, both give the same heads and flows to the bit; compiled
+    into ``advance``, Net3's heads of a 20 s run agree to 1.1e-11 m and ky10's to the bit:
+    LLVM's code for the two differs), without the branches such a cluster never takes
+    (tanks, pockets, surge devices, cavities, check-valve passes), and with the
+    families' fields bound once a step, not once per cluster (a compiled call counts a
+    reference to every field it binds; BWSN-II has 2,074 such clusters). Returns the first
+    cluster that did not converge, -1 if all did."""
+    cl_noff = cl.noff
+    cl_nodes = cl.nodes
+    cl_doff = cl.doff
+    cl_devs = cl.devs
+    cl_coff = cl.coff
+    cl_chain = cl.chain
+    nodes_type = nodes.type
+    nodes_H = nodes.H
+    nodes_h_back = nodes.h_back
+    nodes_Hres = nodes.Hres
+    nodes_Cn = nodes.Cn
+    nodes_S = nodes.S
+    nodes_z = nodes.z
+    nodes_ko = nodes.ko
+    nodes_qd = nodes.qd
+    nodes_qx = nodes.qx
+    nodes_cap = nodes.cap
+    nodes_out = nodes.out
+    devices_type = devices.type
+    devices_cv = devices.cv
+    devices_lu = devices.lu
+    devices_ld = devices.ld
+    devices_k = devices.k
+    devices_inert = devices.inert
+    devices_Q = devices.Q
+    devices_q_prev = devices.q_prev
+    devices_q_prev2 = devices.q_prev2
+    devices_alpha = devices.alpha
+    surge_at_node = surge.at_node
+    a = s.a
+    x = s.x
+    f = s.f
+    om = s.om
+    ch = s.ch
+    given = s.given
+    rows = s.rows
+    ch_b = ch[CH_B]
+    rhs = ch[CH_RHS]
+    for c in range(cl_noff.shape[0] - 1):
+        if not _lumped_only(c, cl_noff, cl_nodes, cl_doff, cl_devs, nodes_type, nodes_cap,
+                            surge_at_node, devices_type, devices_cv):
+            continue
+        n0 = cl_noff[c]
+        nn = cl_noff[c + 1] - n0
+        d0 = cl_doff[c]
+        nd = cl_doff[c + 1] - d0
+        n = nn + 2 * nd
+        devs = cl_devs[d0:d0 + nd]
+        c0 = cl_coff[c]
+        c1 = cl_coff[c + 1]
+        m_sys = _system_rows(c0, c1, nn, nd, devs, cl_chain, devices_ld, devices_type, om)
+        for i in range(nn):  # the Newton starts from the heads and flows extrapolated
+            g = cl_nodes[n0 + i]
+            x[i] = nodes_H[g]
+            if nodes_cap[g] > 0.0:
+                x[i] = 2.0 * nodes_H[g] - nodes_h_back[g]
+            given[i] = nodes_Hres[g] if nodes_type[g] == RESERVOIR else np.nan
+        for j in range(nd):
+            d = cl_devs[d0 + j]
+            x[nn + j] = 2.0 * devices_Q[d] - devices_q_prev2[d]
+            x[nn + nd + j] = devices_alpha[d]
+        converged = False
+        for _it in range(60):
+            for i in range(n):
+                f[i] = 0.0
+            for i in range(m_sys):
+                for j in range(m_sys):
+                    a[i, j] = 0.0
+            for i in range(nn):
+                g = cl_nodes[n0 + i]
+                h = x[i]
+                if not np.isnan(given[i]):
+                    f[i] = h - given[i]
+                    dii = 1.0
+                else:
+                    qo, dqo = orifice(h - nodes_z[g], nodes_ko[g])
+                    f[i] = nodes_Cn[g] - nodes_S[g] * h - nodes_qd[g] - qo - nodes_qx[g]
+                    dii = -nodes_S[g] - dqo
+                    if nodes_cap[g] > 0.0:
+                        f[i] -= nodes_cap[g] * rate(h, nodes_H[g], nodes_h_back[g], dt)
+                        dii -= 1.5 * nodes_cap[g] / dt
+                if om[i] >= 0:
+                    a[om[i], om[i]] = dii
+                else:
+                    ch_b[i] = dii
+            dispatch.rigid_rows(devs, nn, dt, x, rows, devices_lu, devices_ld, devices_k,
+                                devices_inert, devices_q_prev, devices_q_prev2)
+            for j in range(nd):  # every section's flow is eliminated along its chain
+                d = cl_devs[d0 + j]
+                iu = devices_lu[d]
+                idn = devices_ld[d]
+                q = x[nn + j]
+                if np.isnan(given[iu]):
+                    f[iu] -= q
+                if np.isnan(given[idn]):
+                    f[idn] += q
+                f[nn + j] = rows[j, dispatch.ROW_F]
+                f[nn + nd + j] = rows[j, dispatch.ROW_G]
+            for i in range(n):
+                f[i] = -f[i]
+                if om[i] >= 0:
+                    rhs[om[i]] = f[i]
+            _condense_chains(c0, c1, cl_chain, nn, devs, rows, given, devices_lu,
+                             devices_ld, om, f, ch, a)
+            if not gauss_solve(a, rhs, m_sys):
+                return c
+            for i in range(n):
+                if om[i] >= 0:
+                    f[i] = rhs[om[i]]
+            _expand_chains(c0, c1, cl_chain, nn, devs, rows, devices_lu, devices_ld, f, ch)
+            done = True
+            for i in range(n):
+                x[i] += f[i]
+                if i < nn:
+                    tol = 1e-10
+                elif i < nn + nd:
+                    tol = 1e-13 + 1e-10 * abs(x[i])
+                else:
+                    tol = 1e-12
+                if not abs(f[i]) <= tol:
+                    done = False
+            if done:
+                converged = True
+                break
+        if not converged:
+            return c
+        for i in range(nn):
+            g = cl_nodes[n0 + i]
+            nodes_H[g] = x[i]
+            if nodes_type[g] == JUNCTION:
+                qo, _ = orifice(x[i] - nodes_z[g], nodes_ko[g])
+                nodes_out[g] = nodes_qd[g] + qo
+        for j in range(nd):
+            d = cl_devs[d0 + j]
+            devices_Q[d] = x[nn + j]
+            devices_alpha[d] = x[nn + nd + j]
+    return -1
+
+
 @njit(cache=True)
 def _solve_clusters(t, dt, nodes, devices, cl, surge, models, pilots, s):
     """Solve every device cluster for the step ending at ``t`` [s], each iterated with
@@ -1088,12 +1260,26 @@ def _solve_clusters(t, dt, nodes, devices, cl, surge, models, pilots, s):
     passed to a compiled function is reference-counted field by field on each call.)"""
     cl_nodes = cl.nodes
     cl_noff = cl.noff
+    cl_doff = cl.doff
+    cl_devs = cl.devs
     models_mode = models.mode
     nodes_type = nodes.type
+    nodes_cap = nodes.cap
+    devices_type = devices.type
+    devices_cv = devices.cv
+    surge_at_node = surge.at_node
     pilots_z = pilots.z
     cmode = models_mode[1]
     dynamic = pilots_z.shape[0] > 0
+    lean = cmode == NO_CAVITY  # clusters of lumped pipes alone: _solve_lumped_clusters
+    if lean:
+        failed = _solve_lumped_clusters(dt, nodes, devices, cl, surge, s)
+        if failed >= 0:
+            return failed
     for c in range(cl_noff.shape[0] - 1):
+        if lean and _lumped_only(c, cl_noff, cl_nodes, cl_doff, cl_devs, nodes_type,
+                                 nodes_cap, surge_at_node, devices_type, devices_cv):
+            continue
         if cmode == DVCM or dynamic:  # the cluster may be solved again: keep its state
             _save_cluster(c, cl, nodes, devices, s)
         ok = solve_cluster(c, t, dt, nodes, devices, cl, surge, models, s)
