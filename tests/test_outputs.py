@@ -15,6 +15,7 @@ import os
 import signal
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import matplotlib.figure
@@ -270,8 +271,13 @@ FAULTS = {"parent is a file": "is a file, not a folder",
 def cluster():
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as c:
+    # the scheduler serves HTTP on port 8787 even without a dashboard: when another test
+    # process's cluster holds the port, distributed warns on stderr, which this test reads
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        c = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                         dashboard_address=None)
+    with c:
         yield c.scheduler_address
 
 
