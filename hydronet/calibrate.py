@@ -187,6 +187,7 @@ def calibrate(evaluate: Callable[[dict], dict], unknowns: dict[str, tuple],
     sum of squared residuals is minimised subject to every constrained figure staying at or
     below its limit, by COBYQA (scipy; derivative-free, bounded): ``success`` then also
     needs the constraints met at the result."""
+    # deferred: heavy optional import (scipy.optimize)
     from scipy.optimize import NonlinearConstraint, least_squares, minimize
 
     if method not in ("least-squares", "nelder-mead"):

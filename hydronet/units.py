@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydronet.errors import InputError
+
 G = 9.80665  # standard gravity [m/s²]
 RHO_WATER = 998.2  # density of water at 20 °C [kg/m³]
 P_ATM = 101_325.0  # Pa, the standard atmosphere (the datum of gauge pressures)
@@ -66,8 +68,6 @@ def head_to_mpa(h: float, rho: float = RHO_WATER) -> float:
 def system(units: str) -> str:
     """The unit system ``units`` names: ``"SI"`` or ``"US"`` (any case); InputError
     otherwise."""
-    from hydronet.errors import InputError
-
     text = str(units).strip().upper() if isinstance(units, str) else None
     if text not in SYSTEMS:
         raise InputError(f"units must be 'SI' or 'US', got {units!r}")
@@ -83,8 +83,6 @@ def system_of_flow_units(flow_units: str | None) -> str:
 
 def factor(quantity: str, units: str) -> float:
     """Multiplier from SI to ``units`` for ``quantity`` (one of :data:`QUANTITIES`)."""
-    from hydronet.errors import InputError
-
     if quantity not in QUANTITIES:
         raise InputError(f"unknown quantity {quantity!r}; expected one of "
                          f"{', '.join(QUANTITIES)}")

@@ -72,6 +72,7 @@ import math
 import numpy as np
 from numba import njit
 
+from hydronet.errors import InputError
 from hydronet.units import RHO_WATER, G
 
 SUBSTEP = 1.0e-4  # s: largest internal step
@@ -559,6 +560,7 @@ def equilibrium(p1: float, p2: float, par: np.ndarray, z0: np.ndarray | None = N
 def _polish(z: np.ndarray, p1: float, p2: float, par: np.ndarray) -> np.ndarray | None:
     """The rest point near the resting state z by scipy's hybrid Newton on the static
     equations, an assembly on a stop in z held there (None if it does not converge)."""
+    # deferred: heavy optional import (scipy.optimize)
     from scipy.optimize import root
 
     out = np.empty(N_STATE)
@@ -697,8 +699,6 @@ def check_port_tables(params: dict, where: str) -> None:
     """Refuse a port-area table that is incomplete, longer than TABLE_POINTS, not from
     opening 0 with area 0, not strictly increasing in opening or falling in area
     (``InputError`` naming ``where`` and the table)."""
-    from hydronet.errors import InputError
-
     for table in PORT_TABLES:
         opening = params.get(f"{table}.opening_m")
         area = params.get(f"{table}.area_m2")

@@ -155,6 +155,7 @@ def laminar_factor(s, diameter, viscosity: float = KINEMATIC_VISCOSITY):
     β = r sqrt(s/ν) (the exact laminar model, Brown 1962; D'Souza & Oldenburger 1964; its
     time-domain form is Zielke's weighting function, Zielke, J. Basic Eng. 90, 109–115,
     1968). Its s → 0 limit is the Poiseuille resistance 8ν/(g A r²)."""
+    # deferred: heavy optional import (scipy.special)
     from scipy.special import ive
 
     beta = (np.asarray(diameter, dtype=float) / 2.0) * np.sqrt(s / viscosity + 0j)

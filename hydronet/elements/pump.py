@@ -73,6 +73,7 @@ def head_coefficients(curve: list[tuple[float, float]], q_rated: float,
     """
     if len(curve) <= 1:
         return 4.0 / 3.0, 0.0, -1.0 / 3.0
+    # deferred: heavy optional import (scipy.optimize)
     from scipy.optimize import lsq_linear
 
     v = np.array([q for q, _ in curve]) / q_rated

@@ -51,6 +51,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import brentq
 
+from hydronet.errors import InputError
 from hydronet.units import RHO_WATER, G
 
 MODEL = "francis_turbine"
@@ -73,8 +74,6 @@ SCHEMA = {MODEL: {
 def check_card(params: dict, where: str) -> None:
     """Raise InputError naming ``where`` and the key if a turbine card's tables do not
     fit together (see the module docstring for what they must hold)."""
-    from hydronet.errors import InputError
-
     gate = params["characteristic.gate"]
     speed = params["characteristic.unit_speed"]
     ng, ns = len(gate), len(speed)

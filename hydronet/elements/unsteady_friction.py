@@ -83,6 +83,7 @@ def fit_exponentials(weight, tau_min: float, tau_max: float, n_min: float
     The decay rates are n_min·FIT_RATIO^j up to 3/tau_min (a faster term would act below
     the range, where the fit cannot see it); the weights minimise the relative error on
     log-spaced τ (scipy's NNLS)."""
+    # deferred: heavy optional import (scipy.optimize)
     from scipy.optimize import nnls
 
     n_max = 3.0 / tau_min

@@ -35,6 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydronet.elements import pilot_valve as pv
+from hydronet.elements import surge_devices, turbine
+from hydronet.elements.valve import loss_resistance
+
 TABLE_MODELS = ("gate", "ball", "butterfly")
 TRIMS = ("linear", "equal-percentage", "quick-opening")
 MODELS = (*TABLE_MODELS, "globe", "check")
@@ -97,8 +101,6 @@ def trim_curve(trim: str, full_open_loss: float, rangeability: float = 50.0) -> 
 
 def full_open_resistance(curve: ValveCurve, diameter: float) -> float:
     """k_full = K(1) / (2 g A²) [s²/m⁵] of a valve of bore ``diameter`` [m]."""
-    from hydronet.elements.valve import loss_resistance
-
     return loss_resistance(curve.full_open_loss, diameter)
 
 
@@ -119,8 +121,6 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 
 
 def _pilot_schema() -> dict:
-    from hydronet.elements import pilot_valve as pv
-
     keys = {k: (float, lo, hi, True) for k, (_, lo, hi) in pv.CARD_KEYS.items()}
     keys |= {k: (kind, lo, hi, False) for k, (kind, lo, hi) in pv.PORT_KEYS.items()}
     fcv = {k: (float, lo, hi, True) for k, (_, lo, hi) in pv.FCV_KEYS.items()}
@@ -132,8 +132,6 @@ PILOT_MODELS = ("pilot_fcv", "pilot_prv")
 
 
 def _device_schema() -> dict:
-    from hydronet.elements import surge_devices
-
     return dict(surge_devices.CARD_KEYS)
 
 
@@ -142,8 +140,6 @@ DEVICE_MODELS = tuple(_device_schema())
 
 
 def _turbine_schema() -> dict:
-    from hydronet.elements import turbine
-
     return dict(turbine.SCHEMA)
 
 
