@@ -24,6 +24,7 @@ import numbers
 import re
 
 import numpy as np
+import pandas as pd
 
 from hydronet.errors import InputError
 from hydronet.network.model import Network
@@ -171,6 +172,4 @@ def network_at(net: Network, time: float, head, states, settings, si_setting) ->
 
 def as_series(ids, values):
     """A float Series of ``values`` indexed by ``ids`` (EPANET's order)."""
-    import pandas as pd
-
     return pd.Series(np.asarray(values, dtype=float), index=pd.Index(ids, dtype=str))

@@ -27,13 +27,16 @@ from __future__ import annotations
 import importlib.resources
 import math
 import numbers
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hydronet.elements import valve_family
+from hydronet.elements import pilot_valve, turbine, valve_family
+from hydronet.elements.surge_devices import KINDS
 from hydronet.errors import InputError
 from hydronet.network.sidecar import SITE_KEYS
 from hydronet.network.toml_file import did_you_mean, read_toml
+from hydronet.units import RHO_WATER, G
 
 
 @dataclass(frozen=True)
@@ -147,8 +150,6 @@ def catalogue(*folders: str | Path) -> Catalogue:
 
 def _card_id_of(path: Path) -> str:
     """The id a card file claims (its ``id`` line), else its file name's stem."""
-    import tomllib
-
     try:
         claimed = tomllib.loads(path.read_text(encoding="utf-8")).get("id")
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
@@ -184,8 +185,6 @@ def device_parameters(card: str, overrides: dict, where: str) -> tuple[str, dict
     """(model, parameters) of the surge device of catalogue ``card`` with ``overrides``:
     the card's parameters with the overrides checked and applied, plus the site keys
     (``level_m``, ``bottom_m``) that belong to where it stands. InputError names ``where``."""
-    from hydronet.elements.surge_devices import KINDS
-
     cards = catalogue()
     if card not in cards or cards[card].model not in KINDS:
         raise InputError(f"{where}: {card!r} is not a surge-device card of the catalogue")
@@ -197,9 +196,6 @@ def device_parameters(card: str, overrides: dict, where: str) -> tuple[str, dict
 def set_to_setting(card: Card, setting_m: float, link: str, where: str) -> Card:
     """A pilot PRV card, its pilot spring set (as a fitter would) to hold an EPANET PRV
     setting [m of water] (``elements.pilot_valve.preload_for_setpoint``)."""
-    from hydronet.elements import pilot_valve
-    from hydronet.units import RHO_WATER, G
-
     preload = pilot_valve.preload_for_setpoint(card.params, RHO_WATER * G * setting_m)
     if preload <= 0.0:
         raise InputError(f"{where}: PRV {link!r} setting {setting_m:.2f} m is below what the "
@@ -274,12 +270,8 @@ def _validate(card_id: str, model: str, params: dict, where: str) -> dict:
             raise InputError(f"{where}: curve.loss_coefficient must be positive and fall as "
                              f"the valve opens")
     if model in valve_family.PILOT_MODELS:
-        from hydronet.elements import pilot_valve
-
         pilot_valve.check_port_tables(clean, where)
     if model in valve_family.TURBINE_MODELS:
-        from hydronet.elements import turbine
-
         turbine.check_card(clean, where)
     if model == "globe" and clean["trim"] not in valve_family.TRIMS:
         raise InputError(f"{where}: key 'trim' = {clean['trim']!r}; expected one of "

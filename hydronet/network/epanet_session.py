@@ -71,6 +71,7 @@ class EpanetSession:
     Raises :class:`EpanetError` when EPANET refuses the input."""
 
     def __init__(self, wn, accuracy: float | None = None, trials: int | None = None):
+        # deferred: heavy optional import (wntr; only extended periods and pilot valves)
         import wntr
         from wntr.epanet.toolkit import ENepanet
 
@@ -98,6 +99,7 @@ class EpanetSession:
         self.unbalanced = False  # the last solve used up its trials
 
     def _open(self, prefix: str, accuracy: float | None, trials: int | None) -> None:
+        # deferred: heavy optional import (wntr)
         from wntr.epanet.util import FlowUnits
 
         self._check(self._lib.EN_open(self._ph, (prefix + ".inp").encode("latin-1"),

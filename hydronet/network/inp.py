@@ -26,14 +26,17 @@ import importlib.resources
 import math
 import re
 import tempfile
+import tomllib
 import warnings
 from pathlib import Path
 
 import networkx as nx
 import pandas as pd
 
+from hydronet.elements.surge_devices import KINDS
 from hydronet.errors import HydronetWarning, InputError, PlausibilityWarning
 from hydronet.network import inp_check, pipe_points
+from hydronet.network.catalogue import catalogue, set_to_setting
 from hydronet.network.model import Network
 from hydronet.network.sidecar import (
     SITE_KEYS,
@@ -203,9 +206,6 @@ def _tags(wn, lines: _Lines) -> dict:
     """The [TAGS] that name catalogue cards: {"node": {id: card}, "link": {id: card}}.
     A device card on a LINK line or a valve card on a NODE line is an InputError; a tag
     that nearly spells a card is warned (it is otherwise an ordinary EPANET tag)."""
-    from hydronet.elements.surge_devices import KINDS
-    from hydronet.network.catalogue import catalogue
-
     known = catalogue()
     found: dict[str, dict] = {"node": {}, "link": {}}
     for kind, elements in (("node", wn.nodes()), ("link", wn.links())):
@@ -238,9 +238,6 @@ def _assign_devices(tags: dict, table: dict, side: Path) -> dict:
     """Surge devices by node id: the .inp's ``[TAGS] NODE <id> <device card>`` and the
     sidecar's ``[devices.<node>] card = ...`` (with parameter overrides, e.g. a one-way
     tank's ``level_m``) -> (card id, overrides). ``Transient`` places them."""
-    from hydronet.elements.surge_devices import KINDS
-    from hydronet.network.catalogue import catalogue
-
     devices: dict[str, tuple[str, dict]] = {nid: (card.id, {})
                                             for nid, card in tags["node"].items()}
     if not table:
@@ -270,9 +267,6 @@ def _assign_cards(tags: dict, table: dict, pipes, pumps, valves, side: Path,
                   where: str) -> dict:
     """Cards by link id: the .inp's [TAGS] naming a catalogued card, then the sidecar's
     ``[valves.<id>] card = ...`` (which may override the card's parameters)."""
-    from hydronet.elements.surge_devices import KINDS
-    from hydronet.network.catalogue import catalogue, set_to_setting
-
     assigned = dict(tags["link"])
     explicit_preload: set[str] = set()
     known = catalogue() if table else {}
@@ -311,6 +305,7 @@ def _assign_cards(tags: dict, table: dict, pipes, pumps, valves, side: Path,
 
 
 def _read_with_wntr(path: Path, text: str):
+    # deferred: heavy import (wntr, about 1.6 s): import hydronet and hydronet --help skip it
     import wntr
 
     if "[" not in text:
@@ -386,8 +381,6 @@ def _missing_options(text: str) -> list[str]:
 
 
 def _looks_like_toml(text: str) -> bool:
-    import tomllib
-
     try:
         tomllib.loads(text)
     except tomllib.TOMLDecodeError:

@@ -20,6 +20,9 @@ from typing import Any
 import networkx as nx
 import pandas as pd
 
+from hydronet.errors import InputError
+from hydronet.network.toml_file import did_you_mean
+
 
 @dataclass
 class Network:
@@ -121,9 +124,6 @@ class Network:
 def _resolve(given, ids, what: str, network: str) -> str:
     """The id of ``ids`` that ``given`` names: itself, or str(given) for an integer
     (EPANET ids are strings; ``net.require_node(10)`` means node "10")."""
-    from hydronet.errors import InputError
-    from hydronet.network.toml_file import did_you_mean
-
     ids = pd.Index(ids)
     if isinstance(given, str) and given in ids:
         return given
