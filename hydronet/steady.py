@@ -8,8 +8,10 @@ element's coefficients are derived from it so that, with no event, heads stay fl
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import os
+import re
 import tempfile
 import warnings
 from dataclasses import dataclass, field
@@ -18,9 +20,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from hydronet.elements import pilot_valve as pv
 from hydronet.elements.valve_family import PILOT_MODELS
 from hydronet.errors import InputError, ModelError
-from hydronet.network.at_time import parse_time
+from hydronet.network.at_time import as_series, clock, network_at, parse_time
+from hydronet.network.epanet_session import EpanetError, EpanetSession
+from hydronet.network.inp_check import locate, sections_of
 from hydronet.network.model import Network
 from hydronet.network.pipe_points import with_blockage_losses
 from hydronet.units import G
@@ -107,10 +112,8 @@ def steady(net: Network, at: str | float | None = None) -> SteadyState:
 def _extended_period(net: Network, time: float) -> tuple[SteadyState, Network]:
     """EPANET's extended-period solution of ``net`` at ``time`` [s] (toolkit stepping,
     :meth:`EpanetSession.advance_to`) and the network frozen there."""
+    # deferred: heavy optional import (wntr; only extended periods)
     from wntr.epanet.util import HydParam, to_si
-
-    from hydronet.network.at_time import as_series, clock, network_at
-    from hydronet.network.epanet_session import EpanetError, EpanetSession
 
     try:
         with EpanetSession(net.wn) as session:
@@ -209,9 +212,6 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
     (:func:`pilot_valve.equilibrium`) at the start, when Newton fails, and for a valve
     whose Newton rest point turns out unstable at the end (it then iterates on with the
     march, which finds the rest the valve really comes to)."""
-    from hydronet.elements import pilot_valve as pv
-    from hydronet.network.epanet_session import EpanetError, EpanetSession
-
     valves = []
     for lid, card in pilots.items():
         if lid not in net.valves.index:
@@ -415,10 +415,6 @@ def reference_pilots(net: Network) -> SteadyState:
     writes and runs the whole network in EPANET (through wntr's simulator, at accuracy
     1e-8), the valves' rest points come from the settling march, and each valve's ln K
     steps by doubling until bracketed, then regula falsi. Seconds on a district network."""
-    import copy
-
-    from hydronet.elements import pilot_valve as pv
-
     pilots = {lid: c for lid, c in net.cards.items() if c.model in PILOT_MODELS}
     wn = copy.deepcopy(net.wn)
     wn.options.hydraulic.accuracy = min(wn.options.hydraulic.accuracy, 1e-8)
@@ -511,6 +507,7 @@ def _epanet(wn, name: str, source: Path | None = None) -> SteadyState:
     own scratch files (``enXXXXXX``, which it makes in the current folder) are removed
     even when it fails. A failure is an InputError naming what EPANET's report names
     (the ill-conditioned node, the input line it refused, found in ``source``)."""
+    # deferred: heavy import (wntr, about 1.6 s): import hydronet and hydronet --help skip it
     import wntr
 
     saved = (wn.options.time.duration, wn.options.time.report_timestep)
@@ -555,8 +552,6 @@ def _close(sim) -> None:
 
 def _failure(name: str, exc: Exception, report: str, source: Path | None) -> str:
     """The one-line message of a failed EPANET run, from its report where it says more."""
-    import re
-
     message = str(exc).strip().splitlines()[0] if str(exc).strip() else repr(exc)
     message = message.replace(" %s", "").replace("(%s)", "").strip()
     try:
@@ -576,10 +571,6 @@ def _failure(name: str, exc: Exception, report: str, source: Path | None) -> str
 
 def _input_line(source: Path | None, what: str, line: str) -> str | None:
     """'file:line' of the .inp line EPANET names ('... in [SECTION] section:' + line)."""
-    import re
-
-    from hydronet.network.inp_check import sections_of
-
     section = re.search(r"\[(\w+)\]", what)
     if source is None or section is None or not line.split():
         return None
@@ -684,8 +675,6 @@ def _implausible(net: Network, node: str, what: str, why: str):
 
 def _node_line(net: Network, node: str) -> str:
     """'file:line: [SECTION]' of a node of ``net`` (or the network's name)."""
-    from hydronet.network.inp_check import locate
-
     if net.source is None:
         return net.name
     try:

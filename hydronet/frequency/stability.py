@@ -22,8 +22,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
+from hydronet.elements import pilot_valve
+from hydronet.elements.valve_family import PILOT_MODELS
+from hydronet.errors import InputError
+from hydronet.frequency.admittance import NetworkAdmittance
 from hydronet.network.time_step import auto_dt
+from hydronet.steady import steady
+from hydronet.units import G
 
 NEWTON_ITERATIONS = 80
 GROWTH_RESOLUTION = 0.05  # 1/s: slower growth (doubling in more than 14 s) is not resolved.
@@ -228,13 +235,6 @@ def stability(net, valve: str, steady_state=None, fmax: float | None = None,
     the search covers the frequencies the transient's grid carries (NYQUIST_SHARE of
     ``grid_nyquist``: 1/(2·dt) for the time step ``dt`` given, or the one the transient
     would choose), so a mode that a transient run could grow is not left out."""
-    from hydronet.elements import pilot_valve
-    from hydronet.elements.valve_family import PILOT_MODELS
-    from hydronet.errors import InputError
-    from hydronet.frequency.admittance import NetworkAdmittance
-    from hydronet.steady import steady
-    from hydronet.units import G
-
     net.link_kind(valve)
     card = net.cards.get(valve)
     if card is None or card.model not in PILOT_MODELS:
@@ -277,8 +277,6 @@ def remedies(net, valve: str, keys=REMEDY_KEYS, factor: float = 1.25,
     (``fmax`` as in :func:`stability`: by default every frequency the grid carries).
     A pandas DataFrame indexed by card key, columns ``growth_up``, ``growth_down`` and
     ``base``; the most stabilising change has the most negative growth."""
-    import pandas as pd
-
     base = stability(net, valve, fmax=fmax).growth_rate
     card = net.cards[valve]
     rows = {}
