@@ -39,7 +39,10 @@ import numpy as np
 import pandas as pd
 
 from hydronet import units as U
+from hydronet.elements.cavity import vapour_gauge_head
 from hydronet.errors import InputError
+from hydronet.network import sidecar
+from hydronet.network.toml_file import did_you_mean
 from hydronet.transient.state import WATCH_CHECKS
 
 CHECKS = ("max_pressure", "min_pressure", "vapour", "max_velocity")
@@ -160,8 +163,6 @@ def resolve_limits(net, units: str, given: dict, per_node: dict | None,
     value}, pipe id -> {check: value}); ``given``, ``per_node`` and ``per_pipe`` are in
     ``units``; ``limits`` is a limits file, or a dict as
     :func:`hydronet.network.sidecar.read_limits_file` returns."""
-    from hydronet.network import sidecar
-
     tables = [net.options.get("limits", {})]
     if isinstance(limits, str | Path):
         path = Path(limits)
@@ -223,8 +224,6 @@ def _in_si(values: dict, units: str, what: str) -> dict:
     out = {}
     for key, value in values.items():
         if key not in CHECKS:
-            from hydronet.network.toml_file import did_you_mean
-
             raise InputError(f"{what}: unknown limit {key!r}{did_you_mean(key, CHECKS)}; "
                              f"expected {', '.join(CHECKS)}")
         if value is None:
@@ -279,8 +278,6 @@ def check(res, units: str, max_pressure=None, min_pressure=None, vapour=None,
 
 def vapour_head(temperature: float) -> float:
     """Vapour pressure [m of water, gauge] at ``temperature`` [°C]."""
-    from hydronet.elements.cavity import vapour_gauge_head
-
     return vapour_gauge_head(float(temperature))
 
 

@@ -52,6 +52,7 @@ from hydronet.steady import SteadyState
 from hydronet.transient import grid as grid_law
 from hydronet.transient import kernels as K
 from hydronet.transient import state as engine_state
+from hydronet.transient.events import table_value
 from hydronet.transient.grid import Grid
 from hydronet.units import G
 
@@ -587,10 +588,9 @@ def check_supply(model: Model, openings: dict[int, tuple[np.ndarray, np.ndarray]
     deliver it (an elastic pipe would give it up at ever lower heads), so the run cannot
     be made; pressure-dependent demands ('orifice') stop as their pressure falls to zero.
     """
+    # deferred: heavy optional import (scipy.sparse)
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-
-    from hydronet.transient.events import table_value
 
     shut_always = (model.devices.type == VALVE) & np.isinf(model.devices.k)
     for d in openings:

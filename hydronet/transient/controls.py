@@ -59,8 +59,10 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from hydronet.elements.registry import PUMP
 from hydronet.errors import ControlWarning, InputError
 from hydronet.transient import state
+from hydronet.transient.events import table_value
 
 HEAD_BELOW, HEAD_ABOVE, AT_TIME = 0, 1, 2
 ACTIONS = ("start_pump", "trip_pump", "pump_speed", "open_valve", "close_valve")
@@ -182,6 +184,7 @@ def from_network(net, duration: float, start: float = 0.0
     a time control at T acts at t = T - start): (controls, warnings for those that could
     act but are not modelled, notes on those left out because they act before or after
     the run)."""
+    # deferred: heavy optional import (wntr; only networks with EPANET controls)
     from wntr.network import controls as wc
 
     lines = _control_lines(net.source)
@@ -383,9 +386,6 @@ class Firing:
     def _apply(self, a: Action, at: float) -> tuple[str, bool]:
         """Apply action ``a`` from time ``at`` [s]: (what it did, whether a schedule
         changed)."""
-        from hydronet.elements.registry import PUMP
-        from hydronet.transient.events import table_value
-
         model, dev = self.model, self.model.devices
         if a.kind in PUMP_ACTIONS:
             d = model.device_index[a.target]

@@ -38,8 +38,13 @@ from hydronet.network import pipe_points
 from hydronet.network.operating_point import closed_pipes
 from hydronet.steady import SteadyState
 from hydronet.transient import grid as grid_law
-from hydronet.transient.acceptance import DEFAULT_TEMPERATURE, vapour_head, watched_limit_heads
-from hydronet.transient.results import events_table
+from hydronet.transient.acceptance import (
+    DEFAULT_TEMPERATURE,
+    resolve_limits,
+    vapour_head,
+    watched_limit_heads,
+)
+from hydronet.transient.results import events_table, point_geometry
 
 # How each piece of a Transient's state names the network's elements, for the run on
 # the split network (:func:`on_split`). Every attribute of a Transient is in exactly one
@@ -181,8 +186,6 @@ def _watch_state(self, model):
                 pipe.append(part.pipe)
     if not idx:
         return watch
-    from hydronet.transient.acceptance import resolve_limits
-    from hydronet.transient.results import point_geometry
 
     if self._watched is None:
         overall, _, limits = resolve_limits(self.net, "SI", {}, None, None, None)

@@ -17,6 +17,7 @@ import pandas as pd
 
 from hydronet import units as U
 from hydronet.errors import InputError
+from hydronet.transient.acceptance import DEFAULT_TEMPERATURE, resolve_limits, vapour_head
 
 COLUMNS = ["distance", "node", "link", "x", "elevation", "head_initial", "head_max",
            "head_min", "vapour", "rating"]
@@ -100,8 +101,6 @@ def profile(res, nodes: list, units: str, max_pressure=None) -> pd.DataFrame:
     ``units`` of pressure; NaN where none). ``attrs["units"]`` names each column's unit and
     ``attrs["path"]`` the node ids.
     """
-    from hydronet.transient.acceptance import DEFAULT_TEMPERATURE, resolve_limits, vapour_head
-
     net = res.network
     if net is None:
         raise InputError("profile: these Results carry no network (run them with Transient)")

@@ -11,10 +11,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from hydronet import units as U
 from hydronet.elements import pilot_valve as pilot_law
 from hydronet.elements import registry
 from hydronet.errors import InputError
+from hydronet.network.pipe_points import with_points
+from hydronet.output_folders import staged_folder
+from hydronet.transient import kernels as K
+from hydronet.transient.acceptance import check as acceptance_check
+from hydronet.transient.profile import profile
 from hydronet.transient.state import WATCH_CHECKS, Recorder, Watch
+from hydronet.transient.summary import extremes_line
+from hydronet.transient.unit_tables import table_in_units
 
 PILOT_QUANTITIES = list(pilot_law.QUANTITIES)  # the pilot valve's recorded quantities
 TABLES = ("head", "flow", "flow_end", "outflow", "pump_speed", "pilot", "envelope",
@@ -129,8 +137,6 @@ class Results:
         results does) gets the run's points inside pipes (``stats['pipe_points']``) as
         nodes, so that checks, profiles and reports find them."""
         if name == "network" and value is not None:
-            from hydronet.network.pipe_points import with_points
-
             value = with_points(value, getattr(self, "stats", {}).get("pipe_points"))
         super().__setattr__(name, value)
 
@@ -225,8 +231,6 @@ class Results:
         "settings", "stats"}``. File-system faults raise
         :class:`~hydronet.errors.OutputError` naming the path and the cause.
         """
-        from hydronet.output_folders import staged_folder
-
         if fmt not in ("parquet", "csv"):
             raise InputError(f"Results.save: fmt must be 'parquet' or 'csv', got {fmt!r}")
         with staged_folder(folder) as tmp:
@@ -316,8 +320,6 @@ class Results:
     def units(self, units: str | None = None) -> str:
         """The unit system ``units`` names ('SI' or 'US', any case), by default the one of
         the network's .inp (its flow units: GPM, CFS, MGD, IMGD, AFD mean 'US')."""
-        from hydronet import units as U
-
         if units is None:
             return U.system_of_flow_units(self.settings.get("flow_units"))
         return U.system(units)
@@ -326,16 +328,12 @@ class Results:
         """A copy of the table ``name`` ('head', 'envelope', 'points' ...) in ``units``
         ('SI' or 'US': ft, psi, gpm, ft/s, ft³; default :meth:`units`); the attributes stay
         SI (:mod:`hydronet.transient.unit_tables`)."""
-        from hydronet.transient.unit_tables import table_in_units
-
         return table_in_units(self, name, self.units(units))
 
     def summary(self, units: str | None = None) -> str:
         """One line: the largest rise and drop of pressure from the initial state at the
         junctions, where and when, and the pressure range, in ``units`` (default
         :meth:`units`)."""
-        from hydronet.transient.summary import extremes_line
-
         if self.network is None:
             raise InputError("summary: these Results carry no network (run them with "
                              "Transient)")
@@ -360,11 +358,10 @@ class Results:
         ``.violations`` (a DataFrame: element, kind, check, x where along the pipe,
         extreme, limit, margin, when, duration, unit), ``.table`` (every check, violated
         or not, smallest margin first), ``.passed`` and ``.verdict`` (one line)."""
-        from hydronet.transient.acceptance import check
-
-        return check(self, self.units(units), max_pressure=max_pressure,
-                     min_pressure=min_pressure, vapour=vapour, max_velocity=max_velocity,
-                     per_node=per_node, per_pipe=per_pipe, limits=limits)
+        return acceptance_check(self, self.units(units), max_pressure=max_pressure,
+                                min_pressure=min_pressure, vapour=vapour,
+                                max_velocity=max_velocity, per_node=per_node,
+                                per_pipe=per_pipe, limits=limits)
 
     def profile(self, *nodes, path: list | None = None, max_pressure: float | None = None,
                 units: str | None = None) -> pd.DataFrame:
@@ -376,8 +373,6 @@ class Results:
         in ``units`` (default :meth:`units`); see
         :func:`hydronet.transient.profile.profile`. Its figure:
         :func:`hydronet.report.profile_plot.plot_profile`."""
-        from hydronet.transient.profile import profile
-
         if path is not None and nodes:
             raise InputError("profile: give the path (path=[...]) or two nodes, not both")
         if path is None:
@@ -506,8 +501,6 @@ def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.Dat
                       ) -> None:
     """Add cavity_max [m³] and t_vapour [s] to the node and pipe envelopes (in place); a
     pipe's over its interior points (0 and its start for a pipe of one segment)."""
-    from hydronet.transient import kernels as K
-
     idx = model_indices(model.node_index, net.nodes.index)
     env["cavity_max"] = model.models.nv[idx, K.NV_MAX]
     env["t_vapour"] = model.models.nv_t[idx] * dt
@@ -533,8 +526,6 @@ def _cavity_envelopes(net, model, dt: float, env: pd.DataFrame, pipe_env: pd.Dat
 
 def _cavity_envelopes_on_grid(net, model, dt: float, pipe_env: pd.DataFrame) -> None:
     """:func:`_cavity_envelopes` of the pipes on the grid (``pipe_env``'s rows)."""
-    from hydronet.transient import kernels as K
-
     rows = model_indices(model.pipe_index, pipe_env.index)
     off = model.pipes.off
     k0, k1 = off[rows], off[rows + 1]

@@ -15,23 +15,27 @@ from hydronet.elements import pipe as pipe_law
 from hydronet.elements import pump as pump_law
 from hydronet.elements import registry, valve_family
 from hydronet.elements import surge_devices as surge_law
+from hydronet.elements.cavity import vapour_gauge_head
 from hydronet.elements.dispatch import surge_record
 from hydronet.errors import (
     AssumptionWarning,
+    ControlWarning,
     GridWarning,
     InputError,
+    PlausibilityWarning,
     SimulationError,
     TankLimitWarning,
 )
 from hydronet.network import pipe_points
 from hydronet.network.at_time import parse_time
+from hydronet.network.catalogue import _validate, catalogue
 from hydronet.network.model import Network
 from hydronet.network.operating_point import pipe_closed
 from hydronet.steady import SteadyState, steady
 from hydronet.transient import controls as control_law
 from hydronet.transient import grid as grid_law
 from hydronet.transient import kernels as K
-from hydronet.transient import parallel, plausibility
+from hydronet.transient import parallel, pipe_split, plausibility
 from hydronet.transient import state as engine_state
 from hydronet.transient.acceptance import (
     DEFAULT_TEMPERATURE,
@@ -43,6 +47,7 @@ from hydronet.transient.assemble import (
     Model,
     assemble,
     check_models,
+    check_supply,
     solved_sizes,
     surge_devices,
 )
@@ -387,9 +392,6 @@ class Transient:
         steady state). It can never fire when it holds at t = 0 or lies at or beneath the
         vapour pressure; warns (PlausibilityWarning) of an ``above`` beyond the
         plausibility bound."""
-        from hydronet.elements.cavity import vapour_gauge_head
-        from hydronet.errors import PlausibilityWarning
-
         if control.sense == "time":
             return None, False
         node, value = control.node, control.value
@@ -398,8 +400,6 @@ class Transient:
                                                                             "elevation"])
             what = "level" if self.net.nodes.at[node, "type"] == "tank" else "pressure"
         else:  # a point inside a pipe: the split network's steady state there
-            from hydronet.transient import pipe_split
-
             (h0, z), what = pipe_split.point_steady(self, node), "pressure"
         p0 = h0 - z
         if (control.sense == "below" and p0 < value) or (control.sense == "above"
@@ -428,8 +428,6 @@ class Transient:
         modelled; an .inp control whose condition holds at t = 0 acted in the steady
         state and is left out; one that can never be reached is an InputError naming its
         file and line). Changes nothing of the Transient: every run says the same."""
-        from hydronet.errors import ControlWarning
-
         for text in self._inp_unsupported:
             notes.append(text)
             warnings.warn(text, ControlWarning, stacklevel=3)
@@ -552,8 +550,6 @@ class Transient:
     def add_device(self, node: str, card: str, **params) -> Transient:
         """The surge device of catalogue ``card`` (its model says which) at junction
         ``node``, with parameter overrides (a one-way tank also needs ``level_m``)."""
-        from hydronet.network.catalogue import catalogue
-
         cards = catalogue()
         if card not in cards or cards[card].model not in surge_law.KINDS:
             raise InputError(f"add_device({node!r}): {card!r} is not a surge-device card "
@@ -561,8 +557,6 @@ class Transient:
         return self._add_device(cards[card].model, node, card, params)
 
     def _add_device(self, kind: str, node: str, card: str | None, params: dict) -> Transient:
-        from hydronet.network.catalogue import catalogue
-
         what = f"add_{kind}({node!r})"
         node = self._require_node(node, what, ("junction",))
         if any(n == node for n, _, _ in self._surge):
@@ -575,8 +569,6 @@ class Transient:
                 raise InputError(f"{what}: {card!r} is not a {kind} card of the catalogue")
             merged = cards[card].with_overrides(given, what).params
         else:
-            from hydronet.network.catalogue import _validate
-
             merged = _validate(kind, kind, given, what)
         self._surge.append((node, kind, {**merged, **site}))
         self.events.append(dict(event=f"add_{kind}", node=node, card=card, **merged, **site))
@@ -697,8 +689,6 @@ class Transient:
     # ---------------------------------------------------------------- run
     def run(self, progress: bool = False) -> Results:
         """Run the simulation and return its :class:`Results`."""
-        from hydronet.transient import pipe_split
-
         split = pipe_split.plan(self)  # points inside pipes: run on the split network
         if split is not None:
             return pipe_split.run(self, split, progress)
@@ -999,8 +989,6 @@ class Transient:
         Every table holds the input's steady value until its first time. Raises
         InputError if the valve movements cut a fixed demand off from every supply
         (``assemble.check_supply``)."""
-        from hydronet.transient.assemble import check_supply
-
         writer = ScheduleWriter(self, model)
         for event in self._events:
             event.apply(writer)
@@ -1191,6 +1179,7 @@ def _available_memory() -> int | None:
     """Memory [bytes] available to a new allocation (psutil, /proc/meminfo or sysconf;
     None when none tells)."""
     try:
+        # deferred: optional import (psutil, may be absent: then /proc/meminfo)
         import psutil
 
         return int(psutil.virtual_memory().available)
@@ -1210,6 +1199,7 @@ def _available_memory() -> int | None:
 
 
 def _progress_bar(total: int, enabled: bool, name: str):
+    # deferred: heavy optional import (tqdm; only with a progress bar)
     from tqdm import tqdm
 
     return tqdm(total=total, disable=not enabled, desc=f"{name}", unit="step",
