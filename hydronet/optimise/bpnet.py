@@ -135,6 +135,7 @@ class BPNetwork(Surrogate):
 
     def _train(self, w0: np.ndarray, Xn: np.ndarray, Yn: np.ndarray):
         """L-BFGS from w0; returns (w, J)."""
+        # deferred: heavy optional import (scipy.optimize)
         from scipy.optimize import minimize
 
         res = minimize(self.shape.loss_and_grad, w0, args=(Xn, Yn, self.l2), jac=True,
@@ -174,6 +175,7 @@ class BPLossProblem:
         self.shape, self.Xn, self.Yn, self.bound = shape, Xn, Yn, bound
 
     def problem(self):
+        # deferred: heavy optional import (pymoo)
         from pymoo.core.problem import Problem
 
         outer = self
@@ -212,6 +214,7 @@ class LTIWOABPNetwork(BPNetwork):
         self.pop_size, self.n_evals, self.bound = pop_size, n_evals, bound
 
     def _starts(self, Xn, Yn):
+        # deferred: heavy optional import (pymoo; ltiwoa imports it too)
         from pymoo.optimize import minimize
 
         from hydronet.optimise.algorithms.ltiwoa import LTIWOA

@@ -65,6 +65,7 @@ def latin_hypercube(bounds: Mapping[str, tuple[float, float]], n: int = 50,
     variable in the order of ``bounds``. ``attrs["centred_discrepancy"]`` holds the
     centred L2-discrepancy of the design in the unit cube (lower is more uniform).
     """
+    # deferred: heavy optional import (scipy.stats)
     from scipy.stats import qmc
 
     names, low, high = _check_bounds(bounds)

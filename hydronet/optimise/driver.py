@@ -32,6 +32,8 @@ import numpy as np
 import pandas as pd
 
 from hydronet.optimise import pareto, problem
+from hydronet.optimise.crossval import cross_validate
+from hydronet.optimise.doe import latin_hypercube
 from hydronet.optimise.executor import Executor
 from hydronet.optimise.plugins import make_optimiser, make_surrogate
 from hydronet.optimise.study import SCHEME_OBJECTIVE, Study, load_study
@@ -94,8 +96,6 @@ def run_study(study: Study | str | Path, out: str | Path, workers: int | None = 
     ``hydronet.report.optimise_plots.study_figures``; optimise/ does not import report/);
     None draws none. File-system faults raise :class:`~hydronet.errors.OutputError` naming
     the path and the cause."""
-    from hydronet.optimise.doe import latin_hypercube
-
     study = study if isinstance(study, Study) else load_study(study)
     out = check_output_folder(out, resume=True)
     with writing(out):
@@ -202,6 +202,7 @@ def _training(study: Study, loc: _Location, records: dict):
 def _optimise(study: Study, loc: _Location, records: dict, rnd: int,
               metrics: list) -> pd.DataFrame | None:
     """Fit, cross-validate, optimise on the surrogate; the front members to verify."""
+    # deferred: heavy optional import (pymoo)
     from pymoo.core.problem import Problem
     from pymoo.optimize import minimize
 
@@ -247,8 +248,6 @@ def _optimise(study: Study, loc: _Location, records: dict, rnd: int,
 def _cross_validate(study: Study, link: str, rnd: int, X, Y) -> list[dict]:
     """k-fold cross-validated MAE, MSE, RMSE, R² of every surrogate output
     (:func:`hydronet.optimise.crossval.cross_validate`)."""
-    from hydronet.optimise.crossval import cross_validate
-
     k = min(int(study.surrogate.get("cv_folds", CV_FOLDS)), len(X))
     outputs = study.objectives + study.constraints
     table = cross_validate(lambda seed: make_surrogate(study.surrogate, seed, str(study.path)),

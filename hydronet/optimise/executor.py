@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydronet.errors import HydronetError
+from hydronet.optimise import problem
 from hydronet.output_folders import writing
 
 
@@ -75,6 +76,7 @@ class Executor:
     def client(self):
         """The dask client (the cluster starts on first use)."""
         if self._client is None:
+            # deferred: heavy optional import (dask.distributed)
             from dask.distributed import Client, LocalCluster
 
             if self.scheduler:
@@ -131,6 +133,7 @@ class Executor:
     # ------------------------------------------------------------- running
     def run(self, specs: list[dict], desc: str = "evaluations") -> RunSummary:
         """Run every spec not yet in the store; return all their records."""
+        # deferred: heavy optional import (dask.distributed, tqdm)
         from dask.distributed import as_completed
         from tqdm import tqdm
 
@@ -152,8 +155,6 @@ class Executor:
         return summary
 
     def _run(self, todo: dict, summary: RunSummary, as_completed, tqdm, desc: str) -> None:
-        from hydronet.optimise import problem
-
         function = self.function or problem.simulate
         client = self.client
         attempts = dict.fromkeys(todo, 0)

@@ -35,9 +35,12 @@ import warnings
 
 import numpy as np
 
+import hydronet
 from hydronet.errors import InputError
+from hydronet.network.catalogue import Card, catalogue, set_to_setting
 from hydronet.optimise.study import Study, load_network
 from hydronet.transient.event_kinds import apply_event
+from hydronet.transient.metrics import step_response
 from hydronet.units import m3_per_s_to_t_per_h, mpa_to_head
 
 SERIES_POINTS = 2000  # the valve flow of a transient run is kept at about this many points
@@ -84,8 +87,6 @@ def base_card(study: Study, location: str):
     """The card the study designs at ``location``: the network's own card there if it is
     the study's card (with its sidecar overrides), else the catalogue's, plus the study's
     ``card_overrides``. Read once per process and location."""
-    from hydronet.network.catalogue import catalogue
-
     key = (str(study.network), study.wave_speed, location, study.card,
            json.dumps(study.card_overrides, sort_keys=True))
     if key not in _CARDS:
@@ -117,8 +118,6 @@ def spec(study: Study, location: str, design: dict, scenario) -> dict:
 def network_for(spec: dict):
     """A copy of the cached network with the design's card on the location and the
     scenario's reservoir heads (its wntr model is copied only when heads change)."""
-    from hydronet.network.catalogue import Card, set_to_setting
-
     base = load_network(spec["network"], spec["wave_speed"])
     link = spec["location"]
     where = f"study card {spec['card']!r} on {link!r}"
@@ -150,9 +149,6 @@ def network_for(spec: dict):
 
 def simulate(spec: dict) -> dict:
     """Run one evaluation (see the module docstring); raises HydronetError on failure."""
-    import hydronet
-    from hydronet.transient.metrics import step_response
-
     net = network_for(spec)
     sc, link = spec["scenario"], spec["location"]
     with warnings.catch_warnings():
@@ -211,8 +207,6 @@ def settling(signal, t_step: float, band: float = 0.05, tail: float = 0.5
     :func:`~hydronet.transient.metrics.step_response`'s response time when the signal
     stays within ±``band`` of its stable value over the whole tail window, else the run
     length after the step and False (a design that never settles)."""
-    from hydronet.transient.metrics import step_response
-
     step = step_response(signal, t_step, band=band, tail=tail)
     t = signal.index.to_numpy()
     y = signal.to_numpy()

@@ -92,15 +92,19 @@ from __future__ import annotations
 
 import hashlib
 import importlib.resources
+import inspect
 import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hydronet.elements.valve_family import SCHEMA
 from hydronet.errors import InputError
 from hydronet.network import load
 from hydronet.network.at_time import parse_time
+from hydronet.network.catalogue import catalogue
 from hydronet.network.toml_file import did_you_mean, read_toml
+from hydronet.optimise import plugins
 from hydronet.transient.assemble import CAVITATION_MODELS, FRICTION_MODELS
 from hydronet.transient.event_kinds import element_ids, event_start, parse_event
 from hydronet.units import mpa_to_head
@@ -364,8 +368,6 @@ def _network_path(r: _Reader, name: str) -> Path:
 
 
 def _card(r: _Reader, card_id: str):
-    from hydronet.network.catalogue import catalogue
-
     cards = catalogue()
     if card_id not in cards:
         r.fail("card", f"{card_id!r} is not in the catalogue ({', '.join(sorted(cards))})")
@@ -393,8 +395,6 @@ def _locations(r: _Reader, data: dict) -> dict:
 
 
 def _variables(r: _Reader, data: dict, card) -> list[Variable]:
-    from hydronet.elements.valve_family import SCHEMA
-
     table = r.table(data, "variables")
     if not table:
         r.fail("variables", "at least one design variable is needed")
@@ -520,8 +520,6 @@ def _objectives(r: _Reader, data: dict) -> list[str]:
 def _plugin(r: _Reader, data: dict, key: str, default: str) -> dict:
     """The [surrogate] / [optimiser] table, its class built once here (with a throwaway
     seed) so that an unknown name or option stops the study before any simulation."""
-    from hydronet.optimise import plugins
-
     table = dict(r.table(data, key))
     name = table.get("name", default)
     if not isinstance(name, str) or not name:
@@ -558,8 +556,6 @@ def _check_options(r: _Reader, key: str, cls, options: dict, fixed_keys: set) ->
     """The options of a [surrogate]/[optimiser] table against the class's constructors:
     a name none of them declares (pymoo's algorithms swallow unknown keywords silently)
     and a value of the wrong simple type (int, float, bool, str) are refused."""
-    import inspect
-
     declared: dict[str, inspect.Parameter] = {}
     for klass in cls.__mro__:
         init = klass.__dict__.get("__init__")

@@ -23,6 +23,8 @@ cross-validation and metrics in
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from hydronet.errors import InputError
@@ -86,6 +88,7 @@ def _one_blas_thread():
     """Context limiting BLAS to one thread: these matrices are tiny (tens of rows), and a
     multi-threaded BLAS on a loaded machine spends more time synchronising than computing
     (measured 3-10x slower fits with 2 threads on 2 busy cores)."""
+    # deferred: heavy optional import (threadpoolctl)
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=1, user_api="blas")
@@ -157,8 +160,7 @@ class GaussianProcess(Surrogate):
         self.nu, self.restarts, self.seed = nu, restarts, seed
 
     def _fit(self, Xn, Yn):
-        import warnings
-
+        # deferred: heavy optional import (sklearn)
         from sklearn.exceptions import ConvergenceWarning
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
@@ -191,8 +193,7 @@ class MLP(Surrogate):
         self.hidden, self.alpha, self.max_iter, self.seed = tuple(hidden), alpha, max_iter, seed
 
     def _fit(self, Xn, Yn):
-        import warnings
-
+        # deferred: heavy optional import (sklearn)
         from sklearn.exceptions import ConvergenceWarning
         from sklearn.neural_network import MLPRegressor
 

@@ -22,12 +22,16 @@ import datetime as _dt
 import math
 from pathlib import Path
 
+import networkx as nx
 import numpy as np
 import pandas as pd
 
+import hydronet
 from hydronet import __version__
+from hydronet import units as U
 from hydronet.elements.cavity import vapour_gauge_head
 from hydronet.errors import InputError
+from hydronet.network.at_time import clock
 from hydronet.network.pipe_points import with_points
 from hydronet.report import interactive as fig_
 from hydronet.report.network_map import map_geometry
@@ -52,8 +56,6 @@ def load_run(folder: str | Path, network: str | Path | None = None):
     """(results, network) of the run folder ``folder``; the network from ``network`` (an
     .inp path) or the one the run's settings name. InputError naming the folder or the
     network when either cannot be read."""
-    import hydronet
-
     res = Results.load(folder)
     source = network or res.settings.get("source")
     if not source:
@@ -75,8 +77,6 @@ def load_run(folder: str | Path, network: str | Path | None = None):
 def _units(res, units: str | None) -> dict:
     """The page's unit system (``units``, else the one of the network file's flow units)
     with the labels and factors from SI of pressure and head."""
-    from hydronet import units as U
-
     system = U.system(units) if units else U.system_of_flow_units(
         res.settings.get("flow_units"))
     return dict(system=system, p=U.label("pressure", system),
@@ -91,7 +91,6 @@ def _start_row(settings: dict) -> list[tuple[str, str]]:
     start = settings.get("start_at")
     if start is None:
         return []
-    from hydronet.network.at_time import clock
 
     return [("initial state", f"EPANET's extended-period state at {clock(start)}"
              if start else "EPANET's snapshot at 0:00")]
@@ -249,8 +248,6 @@ def _acceptance(res, acceptance, limits, units: str) -> tuple[str, str, list[str
 def _length_graph(net):
     """The network as an undirected graph weighted by pipe length [m] (devices 0),
     without the pipes closed in the network (a main does not run through them)."""
-    import networkx as nx
-
     g = nx.Graph()
     g.add_nodes_from(net.nodes.index)
     lengths = net.pipes["length"]
@@ -267,8 +264,6 @@ def _length_graph(net):
 def _nearest_storage(net, g, target: str, avoid: set) -> list[str] | None:
     """The shortest path from ``target`` to the nearest tank or reservoir over ``g``
     without the nodes ``avoid``; None when none is reachable."""
-    import networkx as nx
-
     sub = g.subgraph(set(g.nodes) - avoid)
     dist, paths = nx.single_source_dijkstra(sub, target, weight="weight")
     storage = [n for n in net.nodes.index[net.nodes["type"] != "junction"]
@@ -284,8 +279,6 @@ def main_through(net, target: str, graph=None) -> list[str]:
     pipe length, closed pipes left out) to ``target``, and on to the nearest tank or
     reservoir beyond it that the path does not go back over (a dead end stops there).
     Without any tank or reservoir reachable, from the farthest node."""
-    import networkx as nx
-
     g = graph if graph is not None else _length_graph(net)
     back = _nearest_storage(net, g, target, set())
     if back is None:
@@ -415,8 +408,6 @@ def write_report(res, path: str | Path, net=None, acceptance=None, limits=None,
     if net is None:
         net = getattr(res, "network", None)
     if net is None:
-        import hydronet
-
         source = res.settings.get("source")
         if not source or not Path(source).is_file():
             raise InputError("write_report: give the run's network (net=...); its file "

@@ -13,6 +13,8 @@ import pandas as pd
 import plotly.io as pio
 from plotly.offline import get_plotlyjs
 
+from hydronet.errors import OutputError
+
 CSS = """
 body { font-family: -apple-system, 'Segoe UI', Helvetica, Arial, sans-serif; margin: 0;
        color: #222; background: #fafafa; }
@@ -93,8 +95,6 @@ def html_page(title: str, subtitle: str, sections: list[tuple[str, str, str]]) -
 
 def write_whole(path: str | Path, text: str) -> Path:
     """Write ``text`` to ``path`` whole (a temporary file beside it, then renamed)."""
-    from hydronet.errors import OutputError
-
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
