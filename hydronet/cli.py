@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.resources
+import json
 import os
 import signal
 import sys
@@ -22,10 +23,20 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+
+import hydronet
 from hydronet import __version__
+from hydronet.elements.cavity import vapour_gauge_head
 from hydronet.errors import AssumptionWarning, HydronetError, HydronetWarning
 from hydronet.errors import InputError as HydronetInputError
+from hydronet.frequency.admittance import NetworkAdmittance
+from hydronet.frequency.stability import NYQUIST_SHARE, grid_nyquist, remedies
+from hydronet.network.at_time import clock, parse_time
+from hydronet.network.sidecar import check_limit_ids, read_limits_file
 from hydronet.transient.event_kinds import EVENTS, apply_event, parse_cli_event, parse_event
+from hydronet.transient.grid import make_grid
+from hydronet.transient.summary import extremes_line
 
 DEMO_NETWORK = "Net3.inp"
 DEMO_PUMP = "335"
@@ -292,6 +303,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _optimise(args) -> int:
+    # deferred: CLI start-up (optimise: its layer, output_folders, matplotlib)
     from hydronet.optimise.driver import run_study
     from hydronet.output_folders import check_output_folder
     from hydronet.report.optimise_plots import study_figures
@@ -334,8 +346,6 @@ def _start_option(p: argparse.ArgumentParser, what: str) -> None:
 
 def _start_time(args) -> float | None:
     """The --start-at time [s] (None without it); InputError naming the flag."""
-    from hydronet.network.at_time import parse_time
-
     return None if args.start_at is None else parse_time(args.start_at, "--start-at")
 
 
@@ -346,16 +356,11 @@ def _units_option(p: argparse.ArgumentParser) -> None:
 
 
 def _info(args) -> int:
-    import hydronet
-    from hydronet.transient.grid import make_grid
-
     start = _start_time(args)
     net = hydronet.load(args.network, wave_speed=args.wave_speed)
     print(net.summary())
     state = hydronet.steady(net, at=start)
     if state.time > 0.0:
-        from hydronet.network.at_time import clock
-
         print(f"  at {clock(state.time)} of the extended-period run")
     p = state.head - net.nodes["elevation"]
     junctions = net.nodes.index[net.nodes["type"] == "junction"]
@@ -397,7 +402,7 @@ def _flag_events(args) -> list[dict]:
 
 
 def _surge(args) -> int:
-    import hydronet
+    # deferred: CLI start-up (output_folders: only commands that write load it)
     from hydronet.output_folders import check_output_folder
 
     start = _start_time(args)
@@ -467,7 +472,6 @@ def _limits(net, given: str | None) -> dict | None:
         return None
     if given == "":
         return {}
-    from hydronet.network.sidecar import check_limit_ids, read_limits_file
 
     limits = read_limits_file(given)
     check_limit_ids(limits, given, net.pipes.index, net.nodes.index)
@@ -485,6 +489,7 @@ def _html_out(path: str) -> Path:
 
 
 def _report(args) -> int:
+    # deferred: CLI start-up (report: plotly, matplotlib)
     from hydronet.report.html import load_run, write_report
 
     out = _html_out(args.out)
@@ -495,6 +500,7 @@ def _report(args) -> int:
 
 
 def _compare(args) -> int:
+    # deferred: CLI start-up (compare: plotly)
     from hydronet.report.compare import write_comparison
     from hydronet.report.html import load_run
 
@@ -511,7 +517,7 @@ def _compare(args) -> int:
 
 
 def _demo(args) -> int:
-    import hydronet
+    # deferred: CLI start-up (output_folders: only commands that write load it)
     from hydronet.output_folders import check_output_folder
 
     out = check_output_folder(args.out)
@@ -526,12 +532,7 @@ def _demo(args) -> int:
 
 
 def _spectrum(args) -> int:
-    import json
-
-    import numpy as np
-
-    import hydronet
-    from hydronet.frequency.admittance import NetworkAdmittance
+    # deferred: CLI start-up (spectrum: output_folders, matplotlib)
     from hydronet.output_folders import check_output_folder, staged_folder
     from hydronet.report.spectrum import plot_bode, spectrum_table
 
@@ -568,9 +569,6 @@ def _spectrum(args) -> int:
 
 
 def _stability(args) -> int:
-    import hydronet
-    from hydronet.frequency.stability import NYQUIST_SHARE, grid_nyquist, remedies
-
     net = hydronet.load(args.network)
     if args.fmax is not None and not args.fmax > 0.0:
         raise hydronet.InputError(f"--fmax must be a positive number of Hz, got {args.fmax}")
@@ -599,7 +597,7 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool, units: str | 
     (in ``units``, default the .inp's) and the estimated inputs; with ``limits`` (see
     :func:`_limits`) the acceptance verdict and its worst rows, and return
     :data:`EXIT_LIMIT_VIOLATED` on a violation."""
-    from hydronet.elements.cavity import vapour_gauge_head
+    # deferred: CLI start-up (surge, demo: matplotlib)
     from hydronet.report.map_plots import plot_map
     from hydronet.report.plots import plot_envelope, plot_heads
 
@@ -635,6 +633,7 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool, units: str | 
             acceptance.table.to_csv(folder / "acceptance.csv", index=False)
             names.append("acceptance.csv")
         if report:
+            # deferred: CLI start-up (surge --report: plotly)
             from hydronet.report.html import write_report
 
             write_report(res, folder / "report.html", net=net, acceptance=acceptance,
@@ -648,8 +647,6 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool, units: str | 
     env = res.envelope
     s = res.stats
     if getattr(sim, "start_at", 0.0):
-        from hydronet.network.at_time import clock
-
         print(f"start: EPANET's extended-period state at {clock(sim.start_at)}")
     print(f"grid: {sim.grid.report()}")
     if s.get("dt_reason"):
@@ -686,8 +683,6 @@ def _run_and_write(net, sim, out: Path, progress: bool, csv: bool, units: str | 
 def _extremes_line(net, initial_head, env, units: str = "SI") -> str:
     """The largest rise and drop of pressure at the junctions, where and when
     (:func:`hydronet.transient.summary.extremes_line`), in ``units``."""
-    from hydronet.transient.summary import extremes_line
-
     return extremes_line(net.nodes["type"], initial_head, env, units)
 
 

@@ -24,7 +24,6 @@ from hydronet.elements import pilot_valve as pv
 from hydronet.elements.valve_family import PILOT_MODELS
 from hydronet.errors import InputError, ModelError
 from hydronet.network.at_time import as_series, clock, network_at, parse_time
-from hydronet.network.epanet_session import EpanetError, EpanetSession
 from hydronet.network.inp_check import locate, sections_of
 from hydronet.network.model import Network
 from hydronet.network.pipe_points import with_blockage_losses
@@ -114,6 +113,9 @@ def _extended_period(net: Network, time: float) -> tuple[SteadyState, Network]:
     :meth:`EpanetSession.advance_to`) and the network frozen there."""
     # deferred: heavy optional import (wntr; only extended periods)
     from wntr.epanet.util import HydParam, to_si
+
+    # deferred: CLI start-up (epanet_session: only extended periods and pilot valves)
+    from hydronet.network.epanet_session import EpanetError, EpanetSession
 
     try:
         with EpanetSession(net.wn) as session:
@@ -212,6 +214,9 @@ def _with_pilots(net: Network, pilots: dict) -> SteadyState:
     (:func:`pilot_valve.equilibrium`) at the start, when Newton fails, and for a valve
     whose Newton rest point turns out unstable at the end (it then iterates on with the
     march, which finds the rest the valve really comes to)."""
+    # deferred: CLI start-up (epanet_session: only extended periods and pilot valves)
+    from hydronet.network.epanet_session import EpanetError, EpanetSession
+
     valves = []
     for lid, card in pilots.items():
         if lid not in net.valves.index:

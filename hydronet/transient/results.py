@@ -16,7 +16,6 @@ from hydronet.elements import pilot_valve as pilot_law
 from hydronet.elements import registry
 from hydronet.errors import InputError
 from hydronet.network.pipe_points import with_points
-from hydronet.output_folders import staged_folder
 from hydronet.transient import kernels as K
 from hydronet.transient.acceptance import check as acceptance_check
 from hydronet.transient.profile import profile
@@ -231,6 +230,9 @@ class Results:
         "settings", "stats"}``. File-system faults raise
         :class:`~hydronet.errors.OutputError` naming the path and the cause.
         """
+        # deferred: CLI start-up (output_folders: only commands that write load it)
+        from hydronet.output_folders import staged_folder
+
         if fmt not in ("parquet", "csv"):
             raise InputError(f"Results.save: fmt must be 'parquet' or 'csv', got {fmt!r}")
         with staged_folder(folder) as tmp:
