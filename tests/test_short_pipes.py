@@ -211,8 +211,8 @@ def test_clusters_of_lumped_pipes_alone_solve_as_the_general_newton(net3, monkey
     alone, fields bound once a step) gives the heads and flows of ``solve_cluster`` (the
     general Newton) for every such cluster of Net3 at dt 0.02 s, and leaves the other
     clusters alone, from the same state with the pipes' characteristics moved by 0.1 L/s so the
-    Newton has work: to 1e-12 m and 1e-15 m³/s, a thousandth of the Newton's tolerance
-    (in the compiled run Net3's heads agree to 1.1e-11 m, ky10's to the bit)."""
+    Newton has work: to 1e-12 m and 1e-15 m³/s, a hundredth of the Newton's tolerance
+    (measured: the same to the bit, as are Net3's and ky10's 20 s pump-trip runs)."""
     engine = _first_engine(hydronet.Transient(net3, dt=0.02, duration=1.0), monkeypatch)
     cl, dt = engine.clusters, 0.02
     kinds, cap = engine.nodes.type, engine.nodes.cap

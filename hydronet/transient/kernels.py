@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from hydronet.elements import cavity, dispatch
+from hydronet.elements import cavity, dispatch, rigid_column
 from hydronet.elements import pilot_valve as pilot
 from hydronet.elements import unsteady_friction as uf
 from hydronet.elements.cavity import (
@@ -1106,11 +1106,13 @@ def _lumped_only(c, cl_noff, cl_nodes, cl_doff, cl_devs, nodes_type, nodes_cap,
 def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
     """:func:`solve_cluster` for every cluster of lumped pipes alone (:func:`_lumped_only`;
     the caller has no cavity model): the same operations in the same order on the same
-    unknowns (called on their own, both give the same heads and flows to the bit; compiled
-    into ``advance``, Net3's heads of a 20 s run agree to 1.1e-11 m and ky10's to the bit:
-    LLVM's code for the two differs), without the branches such a cluster never takes
-    (tanks, pockets, surge devices, cavities, check-valve passes), and with the
-    families' fields bound once a step, not once per cluster (a compiled call counts a
+    unknowns, so the same heads and flows to the bit (Net3's and ky10's 20 s pump-trip
+    runs: every recorded head, flow and envelope), without the branches such a cluster
+    never takes
+    (tanks, pockets, surge devices, cavities, check-valve passes) and the work whose result
+    it never reads (the sections' speed rows, identities α = α_old whose step is 0; the
+    row slots the chain elimination does not read), and with the families' fields bound
+    once a step, not once per cluster (a compiled call counts a
     reference to every field it binds; BWSN-II has 2,074 such clusters). Returns the first
     cluster that did not converge, -1 if all did."""
     cl_noff = cl.noff
@@ -1140,7 +1142,6 @@ def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
     devices_Q = devices.Q
     devices_q_prev = devices.q_prev
     devices_q_prev2 = devices.q_prev2
-    devices_alpha = devices.alpha
     surge_at_node = surge.at_node
     a = s.a
     x = s.x
@@ -1159,7 +1160,7 @@ def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
         nn = cl_noff[c + 1] - n0
         d0 = cl_doff[c]
         nd = cl_doff[c + 1] - d0
-        n = nn + 2 * nd
+        n = nn + nd  # (a section's speed row is the identity α = α_old: left out)
         devs = cl_devs[d0:d0 + nd]
         c0 = cl_coff[c]
         c1 = cl_coff[c + 1]
@@ -1173,11 +1174,8 @@ def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
         for j in range(nd):
             d = cl_devs[d0 + j]
             x[nn + j] = 2.0 * devices_Q[d] - devices_q_prev2[d]
-            x[nn + nd + j] = devices_alpha[d]
         converged = False
-        for _it in range(60):
-            for i in range(n):
-                f[i] = 0.0
+        for _it in range(60):  # (every residual is set below: f needs no clearing)
             for i in range(m_sys):
                 for j in range(m_sys):
                     a[i, j] = 0.0
@@ -1198,19 +1196,22 @@ def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
                     a[om[i], om[i]] = dii
                 else:
                     ch_b[i] = dii
-            dispatch.rigid_rows(devs, nn, dt, x, rows, devices_lu, devices_ld, devices_k,
-                                devices_inert, devices_q_prev, devices_q_prev2)
             for j in range(nd):  # every section's flow is eliminated along its chain
                 d = cl_devs[d0 + j]
                 iu = devices_lu[d]
                 idn = devices_ld[d]
                 q = x[nn + j]
+                res, fu, fd, fq = rigid_column.flow_row(q, devices_q_prev[d],
+                                                        devices_q_prev2[d], x[iu], x[idn],
+                                                        devices_k[d], devices_inert[d], dt)
+                rows[j, dispatch.ROW_FU] = fu  # the slots _condense_chains and
+                rows[j, dispatch.ROW_FD] = fd  # _expand_chains read
+                rows[j, dispatch.ROW_FQ] = fq
                 if np.isnan(given[iu]):
                     f[iu] -= q
                 if np.isnan(given[idn]):
                     f[idn] += q
-                f[nn + j] = rows[j, dispatch.ROW_F]
-                f[nn + nd + j] = rows[j, dispatch.ROW_G]
+                f[nn + j] = res
             for i in range(n):
                 f[i] = -f[i]
                 if om[i] >= 0:
@@ -1226,12 +1227,7 @@ def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
             done = True
             for i in range(n):
                 x[i] += f[i]
-                if i < nn:
-                    tol = 1e-10
-                elif i < nn + nd:
-                    tol = 1e-13 + 1e-10 * abs(x[i])
-                else:
-                    tol = 1e-12
+                tol = 1e-10 if i < nn else 1e-13 + 1e-10 * abs(x[i])
                 if not abs(f[i]) <= tol:
                     done = False
             if done:
@@ -1246,9 +1242,7 @@ def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
                 qo, _ = orifice(x[i] - nodes_z[g], nodes_ko[g])
                 nodes_out[g] = nodes_qd[g] + qo
         for j in range(nd):
-            d = cl_devs[d0 + j]
-            devices_Q[d] = x[nn + j]
-            devices_alpha[d] = x[nn + nd + j]
+            devices_Q[cl_devs[d0 + j]] = x[nn + j]
     return -1
 
 
