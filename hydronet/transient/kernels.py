@@ -1086,7 +1086,7 @@ def _lumped_only(c, cl_noff, cl_nodes, cl_doff, cl_devs, nodes_type, nodes_cap,
                  surge_at_node, devices_type, devices_cv):
     """Whether cluster ``c`` is lumped pipes alone between junctions that store their
     compliance (``Nodes.cap`` > 0, so none is a pocket) and reservoirs: no tank, no surge
-    device, no check valve. :func:`solve_rigid_cluster` solves such a cluster as
+    device, no check valve. :func:`_solve_lumped_clusters` solves such a cluster as
     :func:`solve_cluster` does, from arrays bound once a step."""
     for k in range(cl_noff[c], cl_noff[c + 1]):
         g = cl_nodes[k]
@@ -1108,13 +1108,12 @@ def _solve_lumped_clusters(dt, nodes, devices, cl, surge, s):
     the caller has no cavity model): the same operations in the same order on the same
     unknowns, so the same heads and flows to the bit (Net3's and ky10's 20 s pump-trip
     runs: every recorded head, flow and envelope), without the branches such a cluster
-    never takes
-    (tanks, pockets, surge devices, cavities, check-valve passes) and the work whose result
-    it never reads (the sections' speed rows, identities α = α_old whose step is 0; the
-    row slots the chain elimination does not read), and with the families' fields bound
-    once a step, not once per cluster (a compiled call counts a
-    reference to every field it binds; BWSN-II has 2,074 such clusters). Returns the first
-    cluster that did not converge, -1 if all did."""
+    never takes (tanks, pockets, surge devices, cavities, check-valve passes) and the work
+    whose result it never reads (the sections' speed rows, identities α = α_old whose step
+    is 0; the row slots the chain elimination does not read), and with the families'
+    fields bound once a step, not once per cluster (a compiled call counts a reference to
+    every field it binds; BWSN-II has 2,074 such clusters). Returns the first cluster that
+    did not converge, -1 if all did."""
     cl_noff = cl.noff
     cl_nodes = cl.nodes
     cl_doff = cl.doff
