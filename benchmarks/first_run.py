@@ -60,14 +60,14 @@ import hydronet
 from hydronet.transient import state as engine_state
 from scale import CASES, DEFAULT_CACHE, network_path
 
+watch = engine_state.watch
+
+
 def zeros_watch(limit, heads, every, n_steps):  # state.watch as it was: np.zeros counters
-    n = heads.shape[0]
-    return engine_state.Watch(
-        every=np.array([int(every), int(n_steps)], np.int64),
-        active=np.isfinite(limit).any(axis=1).astype(np.int64),
-        limit=np.ascontiguousarray(limit), beyond=np.zeros((3, n), np.int64),
-        first=np.full((3, n), -1, np.int64), h_max=heads.copy(), h_min=heads.copy(),
-        step_max=np.zeros(n, np.int64), step_min=np.zeros(n, np.int64))
+    w = watch(limit, heads, every, n_steps)
+    return w._replace(beyond=np.zeros(w.beyond.shape, np.int64),
+                      step_max=np.zeros(w.step_max.shape, np.int64),
+                      step_min=np.zeros(w.step_min.shape, np.int64))
 
 if {zeros!r}:
     engine_state.watch = zeros_watch

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 import hydronet
+from hydronet.transient import kernels
 
 
 def write_inp(folder: Path, name: str, body: str, units: str = "LPS",
@@ -40,6 +41,24 @@ V  J_IN  J_OUT  50  PRV  {setting}  0
 [TAGS]
 LINK  V  pilot-prv-dn50
 """
+
+
+class _FirstAdvanceError(Exception):
+    """Raised by :func:`first_advance_arguments`' probe with the call's arguments."""
+
+
+def first_advance_arguments(sim: hydronet.Transient, monkeypatch) -> tuple:
+    """The arguments ``sim.run()`` hands ``kernels.advance`` at its first call (step0,
+    n_steps, dt, the Engine, err), without compiling or running anything: the kernel is
+    replaced by a probe that stops the run there."""
+    def probe(*args):
+        raise _FirstAdvanceError(args)
+
+    with monkeypatch.context() as m:
+        m.setattr(kernels, "advance", probe)
+        with pytest.raises(_FirstAdvanceError) as stopped:
+            sim.run()
+    return stopped.value.args[0]
 
 
 def split_rig(folder: Path) -> Path:

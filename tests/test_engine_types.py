@@ -16,26 +16,14 @@ import numpy as np
 import pytest
 
 import hydronet
-from hydronet.transient import kernels as K
 from hydronet.transient import state
 
-from .conftest import valve_line, write_inp
-
-
-class _StopError(Exception):
-    """Raised by the probe with the arguments of the run's first ``advance`` call."""
+from .conftest import first_advance_arguments, valve_line, write_inp
 
 
 def _types(sim: hydronet.Transient, monkeypatch) -> tuple:
     """numba's types of the arguments ``sim.run()`` hands ``kernels.advance``."""
-    def probe(*args):
-        raise _StopError(args)
-
-    with monkeypatch.context() as m:
-        m.setattr(K, "advance", probe)
-        with pytest.raises(_StopError) as stopped:
-            sim.run()
-    return tuple(numba.typeof(a) for a in stopped.value.args)
+    return tuple(numba.typeof(a) for a in first_advance_arguments(sim, monkeypatch))
 
 
 def test_every_kind_of_run_gives_the_kernels_one_type(tmp_path, net3, ky10, monkeypatch):

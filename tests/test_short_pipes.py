@@ -22,7 +22,7 @@ from hydronet.transient import grid as grid_law
 from hydronet.transient import kernels as K
 from hydronet.units import G
 
-from .conftest import valve_line, write_inp
+from .conftest import first_advance_arguments, valve_line, write_inp
 
 
 def _two_reservoirs(tmp_path, length=5.0, diameter=0.1, h1=101.0, h2=100.0):
@@ -186,22 +186,6 @@ def test_no_short_pipe_runs_bit_identically(tmp_path):
                               right.select_dtypes("number").to_numpy()), name
 
 
-class _StopError(Exception):
-    """Raised by the probe with the engine of a run's first ``advance`` call."""
-
-
-def _first_engine(sim, monkeypatch):
-    """The engine (``transient.state.Engine``) ``sim.run()`` hands ``kernels.advance``."""
-    def probe(step0, n_steps, dt, engine, err):
-        raise _StopError(engine)
-
-    with monkeypatch.context() as m:
-        m.setattr(K, "advance", probe)
-        with pytest.raises(_StopError) as stopped:
-            sim.run()
-    return stopped.value.args[0]
-
-
 def _copied(family):
     return type(family)(*[f.copy() if isinstance(f, np.ndarray) else f for f in family])
 
@@ -213,7 +197,8 @@ def test_clusters_of_lumped_pipes_alone_solve_as_the_general_newton(net3, monkey
     clusters alone, from the same state with the pipes' characteristics moved by 0.1 L/s so the
     Newton has work: to 1e-12 m and 1e-15 m³/s, a hundredth of the Newton's tolerance
     (measured: the same to the bit, as are Net3's and ky10's 20 s pump-trip runs)."""
-    engine = _first_engine(hydronet.Transient(net3, dt=0.02, duration=1.0), monkeypatch)
+    engine = first_advance_arguments(hydronet.Transient(net3, dt=0.02, duration=1.0),
+                                     monkeypatch)[3]
     cl, dt = engine.clusters, 0.02
     kinds, cap = engine.nodes.type, engine.nodes.cap
 
